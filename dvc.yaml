@@ -8,6 +8,9 @@ stages:
       deps:
         - pipeline/experts.py
         - pipeline/common.py
+        - evil/config.py
+        - evil/io.py
+        - evil/checkpoint.py
         - evil/ppo.py
         - evil/networks.py
         - evil/demos.py
@@ -56,6 +59,9 @@ stages:
       deps:
         - pipeline/online.py
         - pipeline/common.py
+        - evil/config.py
+        - evil/io.py
+        - evil/checkpoint.py
         - pipeline/reward_maps.py
         - evil/ppo.py
         - evil/networks.py
@@ -112,6 +118,9 @@ stages:
         - pipeline/baselines.py
         - pipeline/online.py
         - pipeline/common.py
+        - evil/config.py
+        - evil/io.py
+        - evil/checkpoint.py
         - pipeline/reward_maps.py
         - evil/ppo.py
         - evil/networks.py

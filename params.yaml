@@ -90,30 +90,40 @@ evil:
     strategy: open_es
     population: 16
     sigma: 0.03
-    lr: 0.007
-    generations: 100
+    lr: 0.03                # 4x the paper's 7e-3: 40 generations here, 20000 in the paper
+    generations: 40
     chunk: 10
-    warm_start_every: 0
+    warm_start_every: 0     # warm starts from a random early mean reward made pi0 confidently wrong (CE 1.96->3.06)
     l1_lambda: 0.0
     eval_seeds: 3
-    inner: {start: 1, every: 10, fixed: 0, max: 50}
-    distill: {enabled: true, steps: 100, lr: 0.001, l1: 0.0001}
-    reward: {hidden: 64, layers: 2, activation: tanh, state_action: false}
-    ppo: {num_envs: 16, num_steps: 32, num_minibatches: 4, update_epochs: 4, lr: 0.003, gamma: 0.9, ent_coef: 0.0}
+    inner: {start: 5, every: 5, fixed: 0, max: 12}   # k = 5, 6, ..., 12: the true reward's CE is ~1.1 at k=5, ~0.8 at k=12
+    # Gentle: 10 Adam steps of 1e-4 shrink an idle weight by ~1e-3 per generation (lr 1e-3 zeroed the wall weights
+    # within ~10 generations, but both probed seeds then failed - see the issue note).
+    distill: {enabled: true, steps: 10, lr: 0.0001, l1: 0.0001}
+    # Linear in the one-hot grid (layers 0): a 2x64 tanh MLP (10.7k weights) barely moved with 16 members in 40
+    # generations (train 0.69, test -0.06 on seed 0); the linear reward (101 weights): 0.86 / 0.94.
+    reward: {hidden: 64, layers: 0, activation: tanh, state_action: false, init_scale: 1.0}
+    # The expert's soft recipe, sized to learn within k updates: with the true reward CE 1.37 -> 0.85 in 10 updates
+    # (16 envs / tanh / ent 0: CE rose to 1.46 - the policy grew confident on tie-breaks the expert does not share).
+    ppo: {num_envs: 64, num_steps: 32, num_minibatches: 4, update_epochs: 4, lr: 0.003, gamma: 0.9, ent_coef: 0.05,
+          hidden: 128, activation: relu}
   reacher:
     strategy: open_es
     population: 16
     sigma: 0.03
     lr: 0.007
-    generations: 50
-    chunk: 10
+    generations: 10         # short: at this k the inner loop cannot learn Reacher (below); AIRL gets the same budget
+    chunk: 5
     warm_start_every: 0
     l1_lambda: 0.0
     eval_seeds: 3
-    inner: {start: 1, every: 10, fixed: 0, max: 50}
-    distill: {enabled: true, steps: 100, lr: 0.001, l1: 0.0001}
+    inner: {start: 5, every: 5, fixed: 0, max: 8}
+    distill: {enabled: true, steps: 10, lr: 0.0001, l1: 0.0001}
     reward: {hidden: 64, layers: 2, activation: tanh, state_action: false}
-    ppo: {num_envs: 16, num_steps: 100, num_minibatches: 4, update_epochs: 4, lr: 0.001, normalize_obs: true}
+    # The expert's recipe. Even so the true reward moves a fresh agent little in k <= 40 updates (return 28-36 vs
+    # random 32, expert 151; 43-74 at k = 80), so at this scale the fitness cannot tell rewards apart (see the note).
+    ppo: {num_envs: 64, num_steps: 100, num_minibatches: 4, update_epochs: 4, lr: 0.002, gamma: 0.95, ent_coef: 0.0,
+          normalize_obs: true, init_log_std: -0.5}
 
 # --- transfer: fresh PPO agents trained on a recovered reward (stage transfer, `python -m evil.transfer`) ---
 transfer:
@@ -150,7 +160,7 @@ baselines:
       disc_lr: 0.003
       gp_weight: 0.1
       hidden: 64
-      layers: 2
+      layers: 0                 # linear g and h, the parametrisation EvIL gets (MLP 2x64: test 0.70; linear: 1.00)
       ent_weight: 1.0
       generator_reward: g
       reward_scale: 0.2
@@ -185,8 +195,8 @@ profiles:
       reacher: {num_updates: 5, demos: 4, heldout: 4, ppo: {num_envs: 8}}
       cartpole: {num_updates: 5, demos: 4, heldout: 4}
     evil:
-      gridworld: {population: 4, generations: 4, chunk: 2, inner: {max: 4}, distill: {steps: 10}, eval_seeds: 1}
-      reacher: {population: 4, generations: 4, chunk: 2, inner: {max: 4}, distill: {steps: 10}, eval_seeds: 1}
+      gridworld: {population: 4, generations: 4, chunk: 2, inner: {start: 2, max: 4}, distill: {steps: 10}, eval_seeds: 1}
+      reacher: {population: 4, generations: 4, chunk: 2, inner: {start: 2, max: 4}, distill: {steps: 10}, eval_seeds: 1}
     baselines:
       gridworld: {bc: {epochs: 5}, airl: {episodes_per_iter: 4, disc_steps: 5}}
       reacher: {bc: {epochs: 5}, airl: {episodes_per_iter: 2, disc_steps: 5}}

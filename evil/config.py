@@ -167,9 +167,10 @@ class DistillConfig:
 @dataclass
 class RewardNetConfig:
     hidden: int = at_least(64, 1)
-    layers: int = at_least(2, 1)
+    layers: int = at_least(2, 0)  # 0: a linear reward of the features
     activation: str = one_of("tanh", ACTIVATIONS)
     state_action: bool = False
+    init_scale: float = at_least(1.0, 0.0)  # output layer's init gain; 0: the search starts from R = 0
 
 
 @dataclass
@@ -214,7 +215,7 @@ class AIRLSchema:
     disc_lr: float = positive(3e-3)
     gp_weight: float = at_least(0.1, 0.0)
     hidden: int = at_least(64, 1)
-    layers: int = at_least(2, 1)
+    layers: int = at_least(2, 0)  # of g and h; 0: linear
     ent_weight: float = at_least(1.0, 0.0)
     generator_reward: str = one_of("g", ("g", "f"))
     reward_scale: float = positive(0.2)

@@ -136,7 +136,7 @@ class Evil:
         self.genome_to_env_params = genome_to_env_params
         r = cfg.reward
         self.reward: LearnedReward = make_learned_reward(
-            spec.obs_dim, spec.action_dim, spec.discrete, r.hidden, r.layers, r.activation, r.state_action
+            spec.obs_dim, spec.action_dim, spec.discrete, r.hidden, r.layers, r.activation, r.state_action, r.init_scale
         )
         self.policy = make_policy(self.ppo, spec.action_dim, spec.discrete)
         if fitness_fn is None:

@@ -58,7 +58,8 @@ class RewardMLP(nn.Module):
 
     hidden: Sequence[int] = (64, 64)
     activation: str = "tanh"
+    init_scale: float = 1.0  # gain of the output layer's init; 0 starts from the flat reward R = 0 (init only)
 
     @nn.compact
     def __call__(self, x):
-        return MLP(self.hidden, 1, self.activation, out_scale=1.0)(x)[..., 0]
+        return MLP(self.hidden, 1, self.activation, out_scale=self.init_scale)(x)[..., 0]

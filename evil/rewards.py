@@ -55,5 +55,7 @@ def make_learned_reward(
     layers: int = 2,
     activation: str = "tanh",
     state_action: bool = False,
+    init_scale: float = 1.0,
 ) -> LearnedReward:
-    return LearnedReward(RewardMLP((hidden,) * layers, activation), obs_dim, action_dim, discrete, state_action)
+    net = RewardMLP((hidden,) * layers, activation, init_scale)
+    return LearnedReward(net, obs_dim, action_dim, discrete, state_action)

@@ -1,9 +1,10 @@
 """The DVC pipeline on the smoke scale, in a throw-away git+dvc copy of this repository.
 
-To keep the suite short this reproduces the `experts` stages (every env) and one `online` stage through DVC, and
-runs the report on what exists. Checks: the results contract is written and `dvc status` is clean for what ran;
-one knob reruns only the stages that read it; a queued 2-point sweep runs; a killed stage resumes from its
-checkpoint to identical metrics.
+To keep the suite short this reproduces the `experts` stages (every env) and two `online` stages (EvIL and BC on
+Gridworld) through DVC, and runs the report on what exists. Stage processes share one persistent XLA compilation
+cache, so the programs that the sweep and the resume test compile again are read back instead. Checks: the results
+contract is written and `dvc status` is clean for what ran; one knob (experts, BC, EvIL) reruns only the stages
+that read it; a queued 2-point sweep runs; a killed stage resumes from its checkpoint to identical metrics.
 """
 
 from __future__ import annotations
@@ -19,8 +20,34 @@ from pathlib import Path
 
 import pytest
 
+from evil.config import load_config
+
+# pytest-timeout counts the module fixture (six stages) against the first test that uses it.
+pytestmark = pytest.mark.timeout(1800)
+
 REPO = Path(__file__).resolve().parent.parent
 GIT = ["git", "-c", "user.email=ci@example.invalid", "-c", "user.name=ci"]
+
+
+CACHE_ENV = ("JAX_COMPILATION_CACHE_DIR", "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS")
+
+
+@pytest.fixture(scope="module", autouse=True)
+def shared_compilation_cache(tmp_path_factory):
+    # Inherited by every stage process (dvc passes the environment on); a cold cache only costs the writes.
+    saved = {k: os.environ.get(k) for k in CACHE_ENV}
+    os.environ.update(
+        {
+            "JAX_COMPILATION_CACHE_DIR": str(tmp_path_factory.mktemp("xla_cache")),
+            "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
+        }
+    )
+    yield
+    for k, v in saved.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
 
 
 def sh(cmd, cwd, timeout=900, check=True):
@@ -46,16 +73,17 @@ def smoke_repo(tmp_path_factory) -> Path:
         if src.is_file() and not rel.startswith(("results/", "data/")):
             (repo / rel).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, repo / rel)
-    set_param(repo, "scale: cpu", "scale: smoke")
+    set_param(repo, "\nscale: cpu ", "\nscale: smoke")  # the key at the start of a line, not the header's mention
+    assert load_config(repo / "params.yaml").scale == "smoke"
     sh(["git", "init", "-q"], repo)
     sh([*GIT, "add", "-A"], repo)
     sh([*GIT, "commit", "-qm", "smoke copy"], repo)
-    sh(["dvc", "repro", "--no-run-cache", "experts", "online@gridworld-bc"], repo, timeout=1500)
+    sh(["dvc", "repro", "--no-run-cache", *REPRODUCED], repo, timeout=1500)
     sh([sys.executable, "-m", "pipeline.report"], repo)
     return repo
 
 
-REPRODUCED = ["experts", "online@gridworld-bc"]
+REPRODUCED = ["experts", "online@gridworld-evil", "online@gridworld-bc"]
 
 
 def test_smoke_pipeline_writes_the_results_contract(smoke_repo):
@@ -108,6 +136,10 @@ def test_one_knob_reruns_only_the_stages_that_read_it(smoke_repo):
         set_param(smoke_repo, "gridworld: {bc: {epochs: 5}", "gridworld: {bc: {epochs: 6}")
         changed = set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout))
         assert changed == {"experts@cartpole", "online@gridworld-bc"}, changed
+        # An EvIL knob reruns EvIL on that env only: not the other EvIL env, the baselines or the experts.
+        set_param(smoke_repo, "    sigma: 0.03\n    lr: 0.03", "    sigma: 0.05\n    lr: 0.03")
+        changed = set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout))
+        assert changed == {"experts@cartpole", "online@gridworld-bc", "online@gridworld-evil"}, changed
     finally:
         params.write_text(original)
     assert json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout) == {}

@@ -5,6 +5,8 @@ import sys
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
+import numpy as np
 import pytest
 
 from evil.envs import make_env
@@ -34,6 +36,21 @@ def test_reward_round_trip(saved_reward):
     assert meta["env"] == "gridworld" and reward.obs_dim == 100 and not reward.state_action
     obs = make_env("gridworld").env.reset(jax.random.PRNGKey(1))[0]
     assert reward(params, obs, 0, obs).shape == ()
+
+
+def test_linear_reward_starts_flat_and_round_trips(tmp_path):
+    # layers=0 is a linear reward of the one-hot grid; init_scale=0 starts the search from R = 0.
+    spec = make_env("gridworld")
+    reward = make_learned_reward(spec.obs_dim, spec.action_dim, spec.discrete, layers=0, init_scale=0.0)
+    params = reward.init(jax.random.PRNGKey(0))
+    obs = jax.vmap(lambda k: spec.env.reset(k, spec.train_params)[0])(jax.random.split(jax.random.PRNGKey(2), 8))
+    assert float(jnp.abs(reward.values(params, obs)).max()) == 0.0
+    params = jax.tree.map(lambda x: x + 0.1 * jnp.arange(x.size).reshape(x.shape) / x.size, params)
+    save_reward(tmp_path / "linear", reward, params, env="gridworld")
+    loaded, loaded_params, _ = load_reward(tmp_path / "linear")
+    assert loaded.net.hidden == () and len(jax.tree.leaves(loaded_params)) == 2  # one kernel, one bias
+    np.testing.assert_allclose(loaded.values(loaded_params, obs), reward.values(params, obs), rtol=1e-6)
+    assert float(jnp.std(reward.values(params, obs))) > 0
 
 
 def test_bad_reward_files_are_named(tmp_path, saved_reward):
