@@ -7,6 +7,7 @@ moment leaves either the previous or the new checkpoint, never a torn file.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 from collections.abc import Callable
@@ -20,8 +21,10 @@ from evil.io import FileFormatError, load_params, save_params
 CHECKPOINTS = Path("checkpoints")
 
 
+@functools.cache
 def code_digest() -> str:
-    """Digest of the library's own source: a checkpoint written by other code is never resumed."""
+    """Digest of the library's own source: a checkpoint written by other code is never resumed.
+    Read once per process: the source does not change under a running stage."""
     h = hashlib.sha256()
     for path in sorted(Path(__file__).resolve().parent.rglob("*.py")):
         h.update(path.read_bytes())

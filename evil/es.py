@@ -350,6 +350,12 @@ def _checkpoint_paths(checkpoint: str | Path) -> tuple[Path, Path, Path]:
     return p, p.with_name(p.name + ".metrics.npz"), p.with_name(p.name + ".json")
 
 
+def remove_checkpoint(checkpoint: str | Path) -> None:
+    """Delete the files of a `train_evil` checkpoint (state, metrics, meta), e.g. once its run has finished."""
+    for path in _checkpoint_paths(checkpoint):
+        path.unlink(missing_ok=True)
+
+
 def train_evil(
     cfg: EvilConfig,
     spec: EnvSpec,

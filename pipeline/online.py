@@ -68,7 +68,7 @@ def judge_reward(cfg: Config, spec, env_params, dynamics, reward_fn, reward_para
 
 
 def run_evil(env: str, cfg: Config):
-    from evil.es import make_evil, train_evil
+    from evil.es import make_evil, remove_checkpoint, train_evil
 
     ecfg = getattr(cfg.evil, env)
     spec = make_env_from_config(cfg.envs, env)
@@ -98,8 +98,7 @@ def run_evil(env: str, cfg: Config):
             ),
         )
         wall = time.time() - start
-        for done_file in ckpt.parent.glob(f"{ckpt.name}*"):  # finished: the checkpoint has served its purpose
-            done_file.unlink()
+        remove_checkpoint(ckpt)  # finished: the checkpoint has served its purpose
         reward_params = evil.mean_genome(state)["reward"]
         save_reward(out_data / f"seed{seed}" / "reward", evil.reward, reward_params, env=env, method="evil", seed=seed)
         env_steps = int(hist["env_steps"][-1])

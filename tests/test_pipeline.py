@@ -29,25 +29,13 @@ REPO = Path(__file__).resolve().parent.parent
 GIT = ["git", "-c", "user.email=ci@example.invalid", "-c", "user.name=ci"]
 
 
-CACHE_ENV = ("JAX_COMPILATION_CACHE_DIR", "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS")
-
-
 @pytest.fixture(scope="module", autouse=True)
 def shared_compilation_cache(tmp_path_factory):
     # Inherited by every stage process (dvc passes the environment on); a cold cache only costs the writes.
-    saved = {k: os.environ.get(k) for k in CACHE_ENV}
-    os.environ.update(
-        {
-            "JAX_COMPILATION_CACHE_DIR": str(tmp_path_factory.mktemp("xla_cache")),
-            "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "0",
-        }
-    )
-    yield
-    for k, v in saved.items():
-        if v is None:
-            os.environ.pop(k, None)
-        else:
-            os.environ[k] = v
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path_factory.mktemp("xla_cache")))
+        mp.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+        yield
 
 
 def sh(cmd, cwd, timeout=900, check=True):
