@@ -23,9 +23,11 @@ def random_act_fn(env, env_params):
     return act
 
 
-def episode_returns(env, env_params, act_fn, key, episodes: int = 1000) -> jax.Array:
-    """True return of the first episode in each of `episodes` fresh environments. Pure; jit it outside."""
-    traj = rollout(env, env_params, act_fn, key, episodes)
+def episode_returns(env, env_params, act_fn, key, episodes: int = 1000, horizon: int | None = None) -> jax.Array:
+    """True return of the first episode in each of `episodes` fresh environments. Pure; jit it outside.
+
+    `horizon` defaults to `env_params.max_steps_in_episode`; pass it when the env params are traced."""
+    traj = rollout(env, env_params, act_fn, key, episodes, horizon)
     return (traj.rewards * traj.mask).sum(axis=1)
 
 

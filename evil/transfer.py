@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import sys
 
 import jax
@@ -27,28 +28,44 @@ from evil.evaluate import cross_entropy, episode_returns, normalized_return, ran
 from evil.ppo import PPOConfig, make_policy, make_train
 
 
+@functools.cache
+def _reward_trainer(ppo_cfg: PPOConfig, env, reward_fn, num_updates: int):
+    """One compiled program per (PPO config, env, reward function, length): reward and env params are arguments,
+    so judging many rewards, seeds or layouts reuses it (and the persistent compilation cache can serve it)."""
+    train = make_train(ppo_cfg, env, reward_fn, max_updates=num_updates)
+    return jax.jit(jax.vmap(lambda k, rp, ep: train(k, rp, ep, num_updates), in_axes=(0, None, None)))
+
+
 def train_on_reward(spec, env_params, reward_fn, reward_params, ppo_cfg: PPOConfig, num_updates: int, key, seeds: int):
     """`seeds` fresh PPO agents trained on `reward_fn(reward_params, ...)` under `env_params`, in one vmapped call.
 
     Returns (stacked agents, per-update metrics [seeds, num_updates])."""
-    train = make_train(ppo_cfg, spec.env, reward_fn, max_updates=num_updates)
-    run = jax.jit(jax.vmap(lambda k: train(k, reward_params, env_params, num_updates)))
-    state, metrics = run(jax.random.split(key, seeds))
+    run = _reward_trainer(ppo_cfg, spec.env, reward_fn, int(num_updates))
+    state, metrics = run(jax.random.split(key, seeds), reward_params, env_params)
     return state.agent, metrics
+
+
+@functools.cache
+def _agent_evaluator(
+    ppo_cfg: PPOConfig, env, action_dim: int, discrete: bool, episodes: int, horizon: int, with_demos: bool
+):
+    policy = make_policy(ppo_cfg, action_dim, discrete)
+
+    def one(agent, k, env_params, demos):
+        ret = episode_returns(env, env_params, policy_act_fn(policy, agent), k, episodes, horizon).mean()
+        if not with_demos:
+            return ret, jnp.nan
+        return ret, cross_entropy(policy, agent, demos.obs, demos.actions, demos.mask)
+
+    return jax.jit(jax.vmap(one, in_axes=(0, 0, None, None)))
 
 
 def evaluate_agents(spec, env_params, ppo_cfg, agents, key, episodes: int, demos: Demonstrations | None = None):
     """Per agent (leading axis of `agents`): mean true return over `episodes` fresh episodes, and CE on demos."""
-    policy = make_policy(ppo_cfg, spec.action_dim, spec.discrete)
-
-    def one(agent, k):
-        ret = episode_returns(spec.env, env_params, policy_act_fn(policy, agent), k, episodes).mean()
-        if demos is None:
-            return ret, jnp.nan
-        return ret, cross_entropy(policy, agent, demos.obs, demos.actions, demos.mask)
-
+    horizon = int(env_params.max_steps_in_episode)  # a shape: static, while the rest of env_params is an argument
+    run = _agent_evaluator(ppo_cfg, spec.env, spec.action_dim, spec.discrete, int(episodes), horizon, demos is not None)
     n = jax.tree.leaves(agents)[0].shape[0]
-    returns, ces = jax.jit(jax.vmap(one))(agents, jax.random.split(key, n))
+    returns, ces = run(agents, jax.random.split(key, n), env_params, demos)
     return np.asarray(returns), np.asarray(ces)
 
 

@@ -20,11 +20,11 @@ import numpy as np
 from evil.baselines import AIRLConfig, BCConfig, env_steps_budget, make_airl, make_bc
 from evil.baselines.airl import g_network
 from evil.config import Config
-from evil.demos import policy_act_fn
 from evil.envs import make_env_from_config
-from evil.evaluate import cross_entropy, episode_returns, normalized_return
+from evil.evaluate import normalized_return
 from evil.io import load_json, load_params, save_csv, save_json, save_params, save_reward
-from evil.ppo import init_agent, make_policy
+from evil.ppo import init_agent
+from evil.transfer import evaluate_agents
 from pipeline.common import DATA, RESULTS, Progress, judged_row, write_stage_summary
 from pipeline.online import demos_of, expert_reference, judge_reward, write_reward_maps
 
@@ -39,13 +39,11 @@ def judge_bc_policy(cfg: Config, spec, env_params, dynamics, seed_dir, key) -> d
     ppo_cfg = bcfg.ppo_config()
     template = init_agent(ppo_cfg, jax.random.PRNGKey(0), spec.obs_dim, spec.action_dim, spec.discrete)
     agent = load_params(seed_dir / "agent.msgpack", template)
-    policy = make_policy(ppo_cfg, spec.action_dim, spec.discrete)
     heldout = demos_of(spec.name, dynamics, "heldout")
-    episodes = cfg.evaluation.episodes
-    ret = float(
-        jax.jit(lambda k: episode_returns(spec.env, env_params, policy_act_fn(policy, agent), k, episodes).mean())(key)
-    )
-    ce = float(jax.jit(lambda a, d: cross_entropy(policy, a, d.obs, d.actions, d.mask))(agent, heldout))
+    # The judge's own evaluator (one program for every seed and dynamics), on a batch of one agent.
+    batch = jax.tree.map(lambda x: x[None], agent)
+    returns, ces = evaluate_agents(spec, env_params, ppo_cfg, batch, key, cfg.evaluation.episodes, heldout)
+    ret, ce = float(returns[0]), float(ces[0])
     expert_r, random_r = expert_reference(spec.name, dynamics)
     return {"return": ret, "normalized_return": normalized_return(ret, random_r, expert_r), "cross_entropy": ce}
 

@@ -125,7 +125,9 @@ def test_one_knob_reruns_only_the_stages_that_read_it(smoke_repo):
         changed = set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout))
         assert changed == {"experts@cartpole", "online@gridworld-bc"}, changed
         # An EvIL knob reruns EvIL on that env only: not the other EvIL env, the baselines or the experts.
-        set_param(smoke_repo, "    sigma: 0.03\n    lr: 0.03", "    sigma: 0.05\n    lr: 0.03")
+        # (Whatever gridworld's sigma is: the new value goes first, the old one becomes part of the comment.)
+        gridworld_evil = "  gridworld:\n    strategy: open_es\n    population: 16\n    sigma:"
+        set_param(smoke_repo, gridworld_evil, gridworld_evil + " 0.077 #")
         changed = set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout))
         assert changed == {"experts@cartpole", "online@gridworld-bc", "online@gridworld-evil"}, changed
     finally:

@@ -87,3 +87,25 @@ def test_transfer_command_errors_speak_to_the_user(saved_reward, tmp_path):
     assert wrong_env.returncode == 2 and "learned on 'gridworld'" in wrong_env.stderr
     missing = cli("--reward", str(tmp_path / "absent"), "--env", "gridworld")
     assert missing.returncode == 2 and "absent.json" in missing.stderr and "Traceback" not in missing.stderr
+
+
+def test_judging_other_rewards_and_layouts_reuses_one_program(saved_reward):
+    """The judge's trainer and evaluator take reward and env params as arguments: a second reward on another
+    wall layout runs the same compiled programs (no retrace), and the results follow the arguments."""
+    from evil.envs.gridworld import layout_from_strings
+    from evil.ppo import PPOConfig
+    from evil.transfer import _agent_evaluator, _reward_trainer, evaluate_agents, train_on_reward
+
+    spec = make_env("gridworld")
+    reward, params, _ = load_reward(saved_reward)
+    ppo = PPOConfig(num_envs=4, num_steps=8, num_minibatches=2, update_epochs=1, hidden=16)
+    walled = spec.train_params.replace(walls=layout_from_strings([".....", ".....", "##.##", ".....", "....."]))
+    other = jax.tree.map(lambda x: -x, params)
+    results = []
+    for p, env_params in ((params, spec.train_params), (other, walled)):
+        agents, _ = train_on_reward(spec, env_params, reward, p, ppo, 3, jax.random.PRNGKey(0), 2)
+        results.append(evaluate_agents(spec, env_params, ppo, agents, jax.random.PRNGKey(1), 16)[0])
+    trainer = _reward_trainer(ppo, spec.env, reward, 3)
+    evaluator = _agent_evaluator(ppo, spec.env, spec.action_dim, spec.discrete, 16, 30, False)
+    assert trainer._cache_size() == 1 and evaluator._cache_size() == 1
+    assert not np.allclose(results[0], results[1])  # the arguments, not a baked-in constant, decided the runs

@@ -1,0 +1,65 @@
+"""Try an EvIL config on some seeds without touching the pipeline's outputs: train, then judge on both dynamics.
+
+    python benchmarks/evil_probe.py gridworld --seeds 1 3 evil.gridworld.sigma=0.1
+    python benchmarks/evil_probe.py gridworld --seeds 1 evil.gridworld.population=64
+
+Trains EvIL (`evil.<env>` from params.yaml plus dotlist overrides) from `PRNGKey(seed)` exactly as stage
+`online@<env>-evil` does, then judges the final mean reward the pipeline's way (`pipeline.online.judge_reward`:
+fresh PPO agents of `transfer.<env>`, `evaluation.episodes` episodes) on the train and on the test dynamics.
+Needs the demos of `dvc repro experts@<env>`. Prints one JSON line per seed: the ES mean's fitness every 5
+generations and at the end, the true reward's fitness at the last k, normalised returns and the test cross-entropy.
+"""
+
+# isort: off
+import evil  # noqa: F401  (sets the safe XLA flags before jax is imported)
+import pipeline  # noqa: F401  (the stages' shared compilation cache, also before jax)
+# isort: on
+
+import argparse
+import json
+import time
+
+import jax
+
+from evil.config import load_config
+from evil.envs import make_env_from_config
+from evil.es import make_evil, train_evil
+from pipeline.online import demos_of, judge_reward
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("env", help="gridworld | reacher")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0])
+    ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("overrides", nargs="*", help="dotlist overrides, e.g. evil.gridworld.sigma=0.1")
+    args = ap.parse_args()
+    cfg = load_config(args.params, args.overrides)
+    ecfg = getattr(cfg.evil, args.env)
+    spec = make_env_from_config(cfg.envs, args.env)
+    demos = demos_of(args.env, "train", "demos")
+    evil_ = make_evil(ecfg, spec, demos, spec.train_params)
+    for seed in args.seeds:
+        start = time.time()
+        state, hist = train_evil(ecfg, spec, demos, jax.random.PRNGKey(seed), ecfg.generations, evil=evil_)
+        wall = time.time() - start
+        params = evil_.mean_genome(state)["reward"]
+        judged = {}
+        for i, (dyn, env_params) in enumerate((("train", spec.train_params), ("test", spec.test_params))):
+            key = jax.random.PRNGKey(1000 * (i + 1) + seed)  # the online stage judges train with 1000 + seed
+            judged[dyn] = judge_reward(cfg, spec, env_params, dyn, evil_.reward, params, key)
+        fitness = hist["mean_fitness"]
+        row = {
+            "seed": seed,
+            "train_s": round(wall),
+            "mean_fitness": [round(float(f), 3) for f in fitness[::5]] + [round(float(fitness[-1]), 3)],
+            "true_fitness": round(float(hist["true_fitness"][-1]), 3),
+            "train_normalized_return": round(judged["train"]["normalized_return"], 3),
+            "test_normalized_return": round(judged["test"]["normalized_return"], 3),
+            "test_cross_entropy": round(judged["test"]["cross_entropy"], 3),
+        }
+        print(json.dumps(row), flush=True)
+
+
+if __name__ == "__main__":
+    main()
