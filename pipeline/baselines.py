@@ -10,6 +10,7 @@ trained on it from scratch.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import sys
 import time
@@ -25,7 +26,7 @@ from evil.evaluate import normalized_return
 from evil.io import load_json, load_params, save_csv, save_json, save_params, save_reward
 from evil.ppo import init_agent
 from evil.transfer import evaluate_agents
-from pipeline.common import DATA, RESULTS, Progress, judged_row, write_stage_summary
+from pipeline.common import DATA, RESULTS, Progress, judged_row, map_seeds, write_stage_summary
 from pipeline.online import demos_of, expert_reference, judge_reward, write_reward_maps
 
 
@@ -60,71 +61,73 @@ def airl_config(cfg: Config, env: str, evil_steps: int | None, horizon: int) -> 
     return acfg, ppo_cfg
 
 
-def run_baseline(env: str, method: str, cfg: Config) -> None:
+def baseline_seed(env: str, method: str, cfg: Config, seed: int) -> dict:
+    """One seed of `online@<env>-<method>` (BC or AIRL): fit, save, judge. Returns metrics, summary row, curves."""
     spec = make_env_from_config(cfg.envs, env)
     demos = demos_of(env, "train", "demos")
     target = f"{env}-{method}"
     out_data, out_res = DATA / "online" / target, RESULTS / "online" / target
-    evil_metrics = None
-    if method == "airl":
+    key = jax.random.PRNGKey(seed)
+    start = time.time()
+    if method == "bc":
+        bcfg = bc_config(cfg, env)
+        agent, m = jax.jit(make_bc(bcfg, spec))(key, demos)
+        wall = time.time() - start
+        save_params(out_data / f"seed{seed}" / "agent.msgpack", agent)
+        judged = judge_bc_policy(
+            cfg, spec, spec.train_params, "train", out_data / f"seed{seed}", jax.random.PRNGKey(1000 + seed)
+        )
+        env_steps = 0  # BC never touches the environment
+        n = int(m["epochs_run"])
+        curves = {
+            "seed": np.full(n, seed),
+            "step": np.arange(1, n + 1),
+            "env_steps": np.zeros(n),
+            "cross_entropy": np.asarray(m["val_loss"])[:n],
+            "true_return": np.full(n, np.nan),
+            "train_loss": np.asarray(m["train_loss"])[:n],
+        }
+        extra = {"best_epoch": int(m["best_epoch"]), "best_val_loss": float(m["best_val_loss"])}
+    else:
         evil_metrics = load_json(RESULTS / "online" / f"{env}-evil" / "metrics.json")
-    rows, metrics, curves = [], {}, []
-    for seed in cfg.seeds:
-        key = jax.random.PRNGKey(seed)
-        start = time.time()
-        if method == "bc":
-            bcfg = bc_config(cfg, env)
-            agent, m = jax.jit(make_bc(bcfg, spec))(key, demos)
-            wall = time.time() - start
-            save_params(out_data / f"seed{seed}" / "agent.msgpack", agent)
-            judged = judge_bc_policy(
-                cfg, spec, spec.train_params, "train", out_data / f"seed{seed}", jax.random.PRNGKey(1000 + seed)
-            )
-            env_steps = 0  # BC never touches the environment
-            n = int(m["epochs_run"])
-            curves.append(
-                {
-                    "seed": np.full(n, seed),
-                    "step": np.arange(1, n + 1),
-                    "env_steps": np.zeros(n),
-                    "cross_entropy": np.asarray(m["val_loss"])[:n],
-                    "true_return": np.full(n, np.nan),
-                    "train_loss": np.asarray(m["train_loss"])[:n],
-                }
-            )
-            extra = {"best_epoch": int(m["best_epoch"]), "best_val_loss": float(m["best_val_loss"])}
-        else:
-            evil_steps = evil_metrics.get(f"seed{seed}", {}).get("env_steps")
-            horizon = int(spec.train_params.max_steps_in_episode)
-            acfg, ppo_cfg = airl_config(cfg, env, evil_steps, horizon)
-            print(
-                f"online@{target} seed {seed}: {acfg.iterations} iterations, budget "
-                f"{env_steps_budget(acfg, ppo_cfg, horizon)} env steps (EvIL used {evil_steps})",
-                file=sys.stderr,
-            )
-            g_params, agent, m = jax.jit(make_airl(acfg, ppo_cfg, spec, horizon))(key, demos, spec.train_params)
-            wall = time.time() - start
-            g = dataclasses.replace(g_network(acfg, spec), scale=acfg.reward_scale)
-            save_reward(out_data / f"seed{seed}" / "reward", g, g_params, env=env, method="airl", seed=seed)
-            save_params(out_data / f"seed{seed}" / "agent.msgpack", agent)
-            judged = judge_reward(cfg, spec, spec.train_params, "train", g, g_params, jax.random.PRNGKey(1000 + seed))
-            env_steps = int(np.asarray(m["env_steps"])[-1])
-            n = acfg.iterations
-            curves.append(
-                {
-                    "seed": np.full(n, seed),
-                    "step": np.arange(1, n + 1),
-                    "env_steps": np.asarray(m["env_steps"]),
-                    "cross_entropy": np.full(n, np.nan),
-                    "true_return": np.asarray(m["policy_return"]),
-                    "disc_loss": np.asarray(m["disc_loss"]),
-                }
-            )
-            extra = {"iterations": acfg.iterations, "evil_env_steps": evil_steps}
-            write_reward_maps(spec, g, g_params, out_res / f"reward_maps_seed{seed}.npz")
-        metrics[f"seed{seed}"] = {**judged, "env_steps": env_steps, "wall_s": wall, **extra}
-        rows.append(judged_row("online", env, method, seed, "train", judged, env_steps, wall))
-        Progress(1, f"online@{target} seed {seed}").update(1, f"normalised return {judged['normalized_return']:.3f}")
+        evil_steps = evil_metrics.get(f"seed{seed}", {}).get("env_steps")
+        horizon = int(spec.train_params.max_steps_in_episode)
+        acfg, ppo_cfg = airl_config(cfg, env, evil_steps, horizon)
+        print(
+            f"online@{target} seed {seed}: {acfg.iterations} iterations, budget "
+            f"{env_steps_budget(acfg, ppo_cfg, horizon)} env steps (EvIL used {evil_steps})",
+            file=sys.stderr,
+        )
+        g_params, agent, m = jax.jit(make_airl(acfg, ppo_cfg, spec, horizon))(key, demos, spec.train_params)
+        wall = time.time() - start
+        g = dataclasses.replace(g_network(acfg, spec), scale=acfg.reward_scale)
+        save_reward(out_data / f"seed{seed}" / "reward", g, g_params, env=env, method="airl", seed=seed)
+        save_params(out_data / f"seed{seed}" / "agent.msgpack", agent)
+        judged = judge_reward(cfg, spec, spec.train_params, "train", g, g_params, jax.random.PRNGKey(1000 + seed))
+        env_steps = int(np.asarray(m["env_steps"])[-1])
+        n = acfg.iterations
+        curves = {
+            "seed": np.full(n, seed),
+            "step": np.arange(1, n + 1),
+            "env_steps": np.asarray(m["env_steps"]),
+            "cross_entropy": np.full(n, np.nan),
+            "true_return": np.asarray(m["policy_return"]),
+            "disc_loss": np.asarray(m["disc_loss"]),
+        }
+        extra = {"iterations": acfg.iterations, "evil_env_steps": evil_steps}
+        write_reward_maps(spec, g, g_params, out_res / f"reward_maps_seed{seed}.npz")
+    Progress(1, f"online@{target} seed {seed}").update(1, f"normalised return {judged['normalized_return']:.3f}")
+    return {
+        "metrics": {**judged, "env_steps": env_steps, "wall_s": wall, **extra},
+        "row": judged_row("online", env, method, seed, "train", judged, env_steps, wall),
+        "curves": curves,
+    }
+
+
+def run_baseline(env: str, method: str, cfg: Config) -> None:
+    out_res = RESULTS / "online" / f"{env}-{method}"
+    results = map_seeds(functools.partial(baseline_seed, env, method, cfg), cfg.seeds)
+    curves = [r["curves"] for r in results]
     save_csv(out_res / "curves.csv", {k: np.concatenate([c[k] for c in curves]) for k in curves[0]})
-    save_json(out_res / "metrics.json", metrics)
-    write_stage_summary(out_res / "summary_rows.json", rows)
+    save_json(out_res / "metrics.json", {f"seed{s}": r["metrics"] for s, r in zip(cfg.seeds, results, strict=True)})
+    write_stage_summary(out_res / "summary_rows.json", [r["row"] for r in results])

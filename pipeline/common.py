@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import multiprocessing
+import os
 import sys
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from evil.config import Config, ConfigError, load_config
@@ -102,6 +105,33 @@ class Progress:
             file=sys.stderr,
             flush=True,
         )
+
+
+def workers(tasks: int) -> int:
+    """Processes for `tasks` independent seeds: `EVIL_WORKERS` if set, else one per CPU core.
+
+    Each XLA CPU process computes on one core (single-threaded Eigen, see evil/_xla.py), so on a 2-core machine a
+    stage's seeds run two at a time."""
+    raw = os.environ.get("EVIL_WORKERS", "")
+    try:
+        n = int(raw) if raw else (os.cpu_count() or 1)
+    except ValueError as exc:
+        raise SystemExit(f"error: EVIL_WORKERS={raw!r} is not a whole number") from exc
+    return max(1, min(n, tasks))
+
+
+def map_seeds(fn: Callable, seeds: Iterable[int]) -> list:
+    """`[fn(seed) for seed in seeds]`, the seeds spread over `workers()` fresh processes; results in seed order.
+
+    Every seed's run depends only on its own key, so the numbers are those of the serial loop. `fn` must be
+    picklable (a module-level function or a `functools.partial` of one)."""
+    seeds = list(seeds)
+    n = workers(len(seeds))
+    if n == 1:
+        return [fn(seed) for seed in seeds]
+    # spawn, not fork: a forked JAX runtime (threads, compiled state) is not safe to reuse.
+    with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return list(pool.map(fn, seeds))
 
 
 def config_seed(cfg: Config) -> int:

@@ -12,6 +12,7 @@ held-out expert rollouts of the same dynamics.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import sys
 import time
 
@@ -25,7 +26,7 @@ from evil.envs import make_env_from_config
 from evil.evaluate import normalized_return
 from evil.io import load_json, save_csv, save_json, save_npz, save_reward
 from evil.transfer import evaluate_agents, train_on_reward
-from pipeline.common import DATA, RESULTS, Progress, judged_row, run_main, write_stage_summary
+from pipeline.common import DATA, RESULTS, Progress, judged_row, map_seeds, run_main, write_stage_summary
 from pipeline.reward_maps import reacher_reward_maps, reward_maps
 
 ONLINE_ENVS = ("gridworld", "reacher")
@@ -67,85 +68,103 @@ def judge_reward(cfg: Config, spec, env_params, dynamics, reward_fn, reward_para
     }
 
 
-def run_evil(env: str, cfg: Config):
-    from evil.es import make_evil, remove_checkpoint, train_evil
+_BUILT: dict = {}  # per process: (env, EvIL config) -> (spec, demos, compiled EvIL), reused by its next seed
+
+
+def _evil_for(env: str, cfg: Config):
+    from evil.es import make_evil
 
     ecfg = getattr(cfg.evil, env)
-    spec = make_env_from_config(cfg.envs, env)
-    demos = demos_of(env, "train", "demos")
-    evil = make_evil(ecfg, spec, demos, spec.train_params)
+    key = (env, repr(ecfg), repr(getattr(cfg.envs, env)))
+    if key not in _BUILT:
+        spec = make_env_from_config(cfg.envs, env)
+        demos = demos_of(env, "train", "demos")
+        _BUILT[key] = (spec, demos, make_evil(ecfg, spec, demos, spec.train_params))
+    return _BUILT[key]
+
+
+def evil_seed(env: str, cfg: Config, seed: int) -> dict:
+    """One seed of `online@<env>-evil`: train (checkpointed), save the reward and its maps, judge it.
+
+    Returns the seed's metrics, summary row and curves for the stage to merge."""
+    from evil.es import remove_checkpoint, train_evil
+
+    ecfg = getattr(cfg.evil, env)
+    spec, demos, evil = _evil_for(env, cfg)
     out_data, out_res = DATA / "online" / f"{env}-evil", RESULTS / "online" / f"{env}-evil"
-    rows, metrics, curves = [], {}, []
-    for seed in cfg.seeds:
-        key = jax.random.PRNGKey(seed)
-        start = time.time()
-        bar = Progress(ecfg.generations, f"online@{env}-evil seed {seed}")
-        demos_file = DATA / "experts" / env / "train_demos.npz"
-        fp = fingerprint(
-            dataclasses.asdict(ecfg), dataclasses.asdict(getattr(cfg.envs, env)), seed, file_digest(demos_file)
-        )
-        ckpt = CHECKPOINTS / "online" / f"{env}-evil" / f"seed{seed}-{fp}"
-        state, hist = train_evil(
-            ecfg,
-            spec,
-            demos,
-            key,
-            ecfg.generations,
-            evil=evil,
-            checkpoint=ckpt,
-            on_chunk=lambda done, rows, st, bar=bar: bar.update(
-                done, f"fitness {float(np.mean(rows['mean_fitness'][-1:])):.3f} k={int(rows['k'][-1])}"
-            ),
-        )
-        wall = time.time() - start
-        remove_checkpoint(ckpt)  # finished: the checkpoint has served its purpose
-        reward_params = evil.mean_genome(state)["reward"]
-        save_reward(out_data / f"seed{seed}" / "reward", evil.reward, reward_params, env=env, method="evil", seed=seed)
-        env_steps = int(hist["env_steps"][-1])
-        judged = judge_reward(
-            cfg, spec, spec.train_params, "train", evil.reward, reward_params, jax.random.PRNGKey(1000 + seed)
-        )
-        metrics[f"seed{seed}"] = {
-            **judged,
-            "env_steps": env_steps,
-            "wall_s": wall,
-            "final_mean_fitness": float(hist["mean_fitness"][-1]),
-            "final_true_fitness": float(hist["true_fitness"][-1]),
-        }
-        rows.append(judged_row("online", env, "evil", seed, "train", judged, env_steps, wall))
-        g = np.arange(1, len(hist["mean_fitness"]) + 1)
-        curves.append(
-            {
-                "seed": np.full(len(g), seed),
-                "step": g,  # the generation
-                "cross_entropy": hist["mean_fitness"],  # of the ES mean's inner-loop agent on the demos
-                "true_return": hist["mean_true_return"],
-                "env_steps": hist["env_steps"],
-                **{
-                    k: hist[k]
-                    for k in (
-                        "mean_fitness",
-                        "fitness_min",
-                        "fitness_max",
-                        "true_fitness",
-                        "mean_true_return",
-                        "true_reward_return",
-                        "k",
-                        "l1_after",
-                    )
-                    if k in hist
-                },
-            }
-        )
-        write_reward_maps(spec, evil.reward, reward_params, out_res / f"reward_maps_seed{seed}.npz")
-        print(
-            f"online@{env}-evil seed {seed}: "
-            + ", ".join(f"{k}={v}" for k, v in metrics[f"seed{seed}"].items() if not isinstance(v, list)),
-            file=sys.stderr,
-        )
+    key = jax.random.PRNGKey(seed)
+    start = time.time()
+    bar = Progress(ecfg.generations, f"online@{env}-evil seed {seed}")
+    demos_file = DATA / "experts" / env / "train_demos.npz"
+    env_cfg = dataclasses.asdict(getattr(cfg.envs, env))
+    fp = fingerprint(dataclasses.asdict(ecfg), env_cfg, seed, file_digest(demos_file))
+    ckpt = CHECKPOINTS / "online" / f"{env}-evil" / f"seed{seed}-{fp}"
+    state, hist = train_evil(
+        ecfg,
+        spec,
+        demos,
+        key,
+        ecfg.generations,
+        evil=evil,
+        checkpoint=ckpt,
+        on_chunk=lambda done, rows, st: bar.update(
+            done, f"fitness {float(np.mean(rows['mean_fitness'][-1:])):.3f} k={int(rows['k'][-1])}"
+        ),
+    )
+    wall = time.time() - start
+    remove_checkpoint(ckpt)  # finished: the checkpoint has served its purpose
+    reward_params = evil.mean_genome(state)["reward"]
+    save_reward(out_data / f"seed{seed}" / "reward", evil.reward, reward_params, env=env, method="evil", seed=seed)
+    env_steps = int(hist["env_steps"][-1])
+    judged = judge_reward(
+        cfg, spec, spec.train_params, "train", evil.reward, reward_params, jax.random.PRNGKey(1000 + seed)
+    )
+    metrics = {
+        **judged,
+        "env_steps": env_steps,
+        "wall_s": wall,
+        "final_mean_fitness": float(hist["mean_fitness"][-1]),
+        "final_true_fitness": float(hist["true_fitness"][-1]),
+    }
+    g = np.arange(1, len(hist["mean_fitness"]) + 1)
+    curves = {
+        "seed": np.full(len(g), seed),
+        "step": g,  # the generation
+        "cross_entropy": hist["mean_fitness"],  # of the ES mean's inner-loop agent on the demos
+        "true_return": hist["mean_true_return"],
+        "env_steps": hist["env_steps"],
+        **{
+            k: hist[k]
+            for k in (
+                "mean_fitness",
+                "fitness_min",
+                "fitness_max",
+                "true_fitness",
+                "mean_true_return",
+                "true_reward_return",
+                "k",
+                "l1_after",
+            )
+            if k in hist
+        },
+    }
+    write_reward_maps(spec, evil.reward, reward_params, out_res / f"reward_maps_seed{seed}.npz")
+    print(
+        f"online@{env}-evil seed {seed}: "
+        + ", ".join(f"{k}={v}" for k, v in metrics.items() if not isinstance(v, list)),
+        file=sys.stderr,
+    )
+    row = judged_row("online", env, "evil", seed, "train", judged, env_steps, wall)
+    return {"metrics": metrics, "row": row, "curves": curves}
+
+
+def run_evil(env: str, cfg: Config):
+    out_res = RESULTS / "online" / f"{env}-evil"
+    results = map_seeds(functools.partial(evil_seed, env, cfg), cfg.seeds)
+    curves = [r["curves"] for r in results]
     save_csv(out_res / "curves.csv", {k: np.concatenate([c[k] for c in curves]) for k in curves[0]})
-    save_json(out_res / "metrics.json", metrics)
-    write_stage_summary(out_res / "summary_rows.json", rows)
+    save_json(out_res / "metrics.json", {f"seed{s}": r["metrics"] for s, r in zip(cfg.seeds, results, strict=True)})
+    write_stage_summary(out_res / "summary_rows.json", [r["row"] for r in results])
 
 
 def run(target: str, cfg: Config) -> None:

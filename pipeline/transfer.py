@@ -8,37 +8,46 @@ summary_rows.json}.
 
 from __future__ import annotations
 
+import functools
+
 import jax
 
 from evil.config import Config
 from evil.envs import make_env_from_config
 from evil.io import load_json, load_reward, save_json
-from pipeline.common import DATA, RESULTS, judged_row, run_main, write_stage_summary
+from pipeline.common import DATA, RESULTS, judged_row, map_seeds, run_main, write_stage_summary
 from pipeline.online import TARGETS, judge_reward
+
+
+def transfer_seed(target: str, cfg: Config, seed: int) -> dict:
+    """Judge one seed's recovered reward (EvIL, AIRL) or policy (BC) on the test dynamics."""
+    env, method = target.split("-")
+    spec = make_env_from_config(cfg.envs, env)
+    seed_dir = DATA / "online" / target / f"seed{seed}"
+    key = jax.random.PRNGKey(2000 + seed)
+    if method == "bc":
+        from pipeline.baselines import judge_bc_policy
+
+        judged = judge_bc_policy(cfg, spec, spec.test_params, "test", seed_dir, key)
+    else:
+        reward, params, _ = load_reward(seed_dir / "reward")
+        judged = judge_reward(cfg, spec, spec.test_params, "test", reward, params, key)
+    print(
+        f"transfer@{target} seed {seed}: normalised return {judged['normalized_return']:.3f}, "
+        f"CE {judged['cross_entropy']:.3f}"
+    )
+    return judged
 
 
 def run(target: str, cfg: Config) -> None:
     env, method = target.split("-")
-    spec = make_env_from_config(cfg.envs, env)
     online = load_json(RESULTS / "online" / target / "metrics.json")
+    judgements = map_seeds(functools.partial(transfer_seed, target, cfg), cfg.seeds)
     rows, metrics = [], {}
-    for seed in cfg.seeds:
-        seed_dir = DATA / "online" / target / f"seed{seed}"
-        key = jax.random.PRNGKey(2000 + seed)
-        if method == "bc":
-            from pipeline.baselines import judge_bc_policy
-
-            judged = judge_bc_policy(cfg, spec, spec.test_params, "test", seed_dir, key)
-        else:
-            reward, params, _ = load_reward(seed_dir / "reward")
-            judged = judge_reward(cfg, spec, spec.test_params, "test", reward, params, key)
+    for seed, judged in zip(cfg.seeds, judgements, strict=True):
         metrics[f"seed{seed}"] = judged
-        steps = online[f"seed{seed}"]["env_steps"]
-        rows.append(judged_row("transfer", env, method, seed, "test", judged, steps, online[f"seed{seed}"]["wall_s"]))
-        print(
-            f"transfer@{target} seed {seed}: normalised return {judged['normalized_return']:.3f}, "
-            f"CE {judged['cross_entropy']:.3f}"
-        )
+        steps, wall = online[f"seed{seed}"]["env_steps"], online[f"seed{seed}"]["wall_s"]
+        rows.append(judged_row("transfer", env, method, seed, "test", judged, steps, wall))
     out = RESULTS / "transfer" / target
     save_json(out / "metrics.json", metrics)
     write_stage_summary(out / "summary_rows.json", rows)
