@@ -23,11 +23,11 @@ from evil.baselines.airl import g_network
 from evil.config import Config
 from evil.envs import make_env_from_config
 from evil.evaluate import normalized_return
-from evil.io import load_json, load_params, save_csv, save_json, save_params, save_reward
+from evil.io import load_json, load_params, save_params, save_reward
 from evil.ppo import init_agent
 from evil.transfer import evaluate_agents
-from pipeline.common import DATA, RESULTS, Progress, judged_row, map_seeds, write_stage_summary
-from pipeline.online import demos_of, expert_reference, judge_reward, write_reward_maps
+from pipeline.common import DATA, RESULTS, Progress, judged_row, map_seeds
+from pipeline.online import demos_of, expert_reference, judge_reward, write_online_results, write_reward_maps
 
 
 def bc_config(cfg: Config, env: str) -> BCConfig:
@@ -125,9 +125,5 @@ def baseline_seed(env: str, method: str, cfg: Config, seed: int) -> dict:
 
 
 def run_baseline(env: str, method: str, cfg: Config) -> None:
-    out_res = RESULTS / "online" / f"{env}-{method}"
     results = map_seeds(functools.partial(baseline_seed, env, method, cfg), cfg.seeds)
-    curves = [r["curves"] for r in results]
-    save_csv(out_res / "curves.csv", {k: np.concatenate([c[k] for c in curves]) for k in curves[0]})
-    save_json(out_res / "metrics.json", {f"seed{s}": r["metrics"] for s, r in zip(cfg.seeds, results, strict=True)})
-    write_stage_summary(out_res / "summary_rows.json", [r["row"] for r in results])
+    write_online_results(f"{env}-{method}", cfg.seeds, results)

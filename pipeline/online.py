@@ -158,13 +158,17 @@ def evil_seed(env: str, cfg: Config, seed: int) -> dict:
     return {"metrics": metrics, "row": row, "curves": curves}
 
 
-def run_evil(env: str, cfg: Config):
-    out_res = RESULTS / "online" / f"{env}-evil"
-    results = map_seeds(functools.partial(evil_seed, env, cfg), cfg.seeds)
+def write_online_results(target: str, seeds, results: list[dict]) -> None:
+    """Merge per-seed results (`metrics`, `row`, `curves`) into results/online/<target>/ — every online method."""
+    out_res = RESULTS / "online" / target
     curves = [r["curves"] for r in results]
     save_csv(out_res / "curves.csv", {k: np.concatenate([c[k] for c in curves]) for k in curves[0]})
-    save_json(out_res / "metrics.json", {f"seed{s}": r["metrics"] for s, r in zip(cfg.seeds, results, strict=True)})
+    save_json(out_res / "metrics.json", {f"seed{s}": r["metrics"] for s, r in zip(seeds, results, strict=True)})
     write_stage_summary(out_res / "summary_rows.json", [r["row"] for r in results])
+
+
+def run_evil(env: str, cfg: Config):
+    write_online_results(f"{env}-evil", cfg.seeds, map_seeds(functools.partial(evil_seed, env, cfg), cfg.seeds))
 
 
 def run(target: str, cfg: Config) -> None:
