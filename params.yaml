@@ -97,6 +97,11 @@ evil:
     l1_lambda: 0.0
     eval_seeds: 3
     inner: {start: 5, every: 5, fixed: 0, max: 12}   # k = 5, 6, ..., 12: the true reward's CE is ~1.1 at k=5, ~0.8 at k=12
+    # Two starts, the initial reward and its negation (same keys), the better by training fitness after 10
+    # generations goes on (+16% env steps; AIRL's budget follows). The sign of the reward's level decides between
+    # finishing fast and never finishing, the fitness is flat on each side (benchmarks/offset_scan.py), and one
+    # start in three settled on the wrong side (see the issue note).
+    restarts: {count: 2, select_at: 10, window: 5, mirror: true}
     # Gentle: 10 Adam steps of 1e-4 shrink an idle weight by ~1e-3 per generation (lr 1e-3 zeroed the wall weights
     # within ~10 generations, but both probed seeds then failed - see the issue note).
     distill: {enabled: true, steps: 10, lr: 0.0001, l1: 0.0001}
@@ -195,7 +200,9 @@ profiles:
       reacher: {num_updates: 5, demos: 4, heldout: 4, ppo: {num_envs: 8}}
       cartpole: {num_updates: 5, demos: 4, heldout: 4}
     evil:
-      gridworld: {population: 4, generations: 4, chunk: 2, inner: {start: 2, max: 4}, distill: {steps: 10}, eval_seeds: 1}
+      # Two ES starts on gridworld, so the smoke run also goes through start selection (evil/es.py).
+      gridworld: {population: 4, generations: 4, chunk: 2, inner: {start: 2, max: 4}, distill: {steps: 10}, eval_seeds: 1,
+                  restarts: {count: 2, select_at: 2, window: 1, mirror: true}}
       reacher: {population: 4, generations: 4, chunk: 2, inner: {start: 2, max: 4}, distill: {steps: 10}, eval_seeds: 1}
     baselines:
       gridworld: {bc: {epochs: 5}, airl: {episodes_per_iter: 4, disc_steps: 5}}

@@ -1,7 +1,8 @@
 """Try an EvIL config on some seeds without touching the pipeline's outputs: train, then judge on both dynamics.
 
-    python benchmarks/evil_probe.py gridworld --seeds 1 3 evil.gridworld.sigma=0.1
-    python benchmarks/evil_probe.py gridworld --seeds 1 evil.gridworld.population=64
+    python benchmarks/evil_probe.py gridworld evil.gridworld.sigma=0.1 --seeds 1 3
+    python benchmarks/evil_probe.py gridworld evil.gridworld.population=64 --seeds 1
+    python benchmarks/evil_probe.py gridworld evil.gridworld.restarts.count=2 --seeds 0 1 2  # overrides before --seeds
 
 Trains EvIL (`evil.<env>` from params.yaml plus dotlist overrides) from `PRNGKey(seed)` exactly as stage
 `online@<env>-evil` does, then judges the final mean reward the pipeline's way (`pipeline.online.judge_reward`:
@@ -18,12 +19,14 @@ import pipeline  # noqa: F401  (the stages' shared compilation cache, also befor
 import argparse
 import json
 import time
+from pathlib import Path
 
 import jax
 
 from evil.config import load_config
 from evil.envs import make_env_from_config
-from evil.es import make_evil, train_evil
+from evil.es import make_evil, selection_scores, train_evil
+from evil.io import save_reward
 from pipeline.online import demos_of, judge_reward
 
 
@@ -32,6 +35,7 @@ def main() -> None:
     ap.add_argument("env", help="gridworld | reacher")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0])
     ap.add_argument("--params", default="params.yaml")
+    ap.add_argument("--save", metavar="DIR", help="also save each seed's final reward as DIR/seed<s>/reward")
     ap.add_argument("overrides", nargs="*", help="dotlist overrides, e.g. evil.gridworld.sigma=0.1")
     args = ap.parse_args()
     cfg = load_config(args.params, args.overrides)
@@ -44,6 +48,8 @@ def main() -> None:
         state, hist = train_evil(ecfg, spec, demos, jax.random.PRNGKey(seed), ecfg.generations, evil=evil_)
         wall = time.time() - start
         params = evil_.mean_genome(state)["reward"]
+        if args.save:
+            save_reward(Path(args.save) / f"seed{seed}" / "reward", evil_.reward, params, env=args.env, seed=seed)
         judged = {}
         for i, (dyn, env_params) in enumerate((("train", spec.train_params), ("test", spec.test_params))):
             key = jax.random.PRNGKey(1000 * (i + 1) + seed)  # the online stage judges train with 1000 + seed
@@ -58,6 +64,11 @@ def main() -> None:
             "test_normalized_return": round(judged["test"]["normalized_return"], 3),
             "test_cross_entropy": round(judged["test"]["cross_entropy"], 3),
         }
+        if "start" in hist:  # restarts: the kept start and every start's selection score
+            row["kept_start"] = int(hist["start"][0])
+            row["start_scores"] = [
+                round(float(x), 3) for x in selection_scores(hist["start_fitness"], ecfg.restarts.window)
+            ]
         print(json.dumps(row), flush=True)
 
 

@@ -165,6 +165,20 @@ class DistillConfig:
 
 
 @dataclass
+class RestartConfig:
+    """Independent ES starts, the best kept: all `count` starts run `select_at` generations, then only the one
+    whose ES-mean fitness over its last `window` generations is lowest goes on (training demos only)."""
+
+    count: int = at_least(1, 1)  # 1: Algorithm 1 as written, one start
+    select_at: int = at_least(10, 1)
+    window: int = at_least(5, 1)
+    # Odd starts begin from the previous start's reward negated, all else (keys, pi0, ES noise) equal: a random
+    # initial reward and its negation are equally plausible, and on a terminating task the sign of the reward's
+    # level decides between finishing fast and never finishing.
+    mirror: bool = False
+
+
+@dataclass
 class RewardNetConfig:
     hidden: int = at_least(64, 1)
     layers: int = at_least(2, 0)  # 0: a linear reward of the features
@@ -188,6 +202,7 @@ class EvilConfig:
     reward: RewardNetConfig = field(default_factory=RewardNetConfig)
     ppo: PPOSchema = field(default_factory=PPOSchema)
     eval_seeds: int = at_least(3, 1)  # PPO seeds averaged in every return check
+    restarts: RestartConfig = field(default_factory=RestartConfig)
 
 
 @dataclass
@@ -335,6 +350,12 @@ def _validate_semantics(cfg: Config, where: str) -> None:
                 )
     for f in dataclasses.fields(cfg.evil):
         inner = getattr(cfg.evil, f.name).inner
+        restarts = getattr(cfg.evil, f.name).restarts
+        if restarts.window > restarts.select_at:
+            raise ConfigError(
+                f"{where}: key 'evil.{f.name}.restarts.window': expected <= restarts.select_at "
+                f"({restarts.select_at}), got {restarts.window}"
+            )
         if max(inner.start, inner.fixed) > inner.max:
             raise ConfigError(
                 f"{where}: key 'evil.{f.name}.inner.max': expected >= inner.start and inner.fixed "

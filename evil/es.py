@@ -182,6 +182,12 @@ class Evil:
     def mean_genome(self, state: EvilState) -> dict:
         return self.strategy.get_mean(state.es_state)
 
+    def negate_reward(self, state: EvilState) -> EvilState:
+        """The state with the ES mean's reward replaced by its negation (-R); the rest of the genome as it is."""
+        genome = self.mean_genome(state)
+        genome = {**genome, "reward": self.reward.negated(genome["reward"])}
+        return state.replace(es_state=state.es_state.replace(mean=self.strategy._ravel_solution(genome)))
+
     def _init(self, key):
         k_genome, k_pi0, k_es = jax.random.split(key, 3)
         genome = self._init_genome(k_genome)
@@ -356,6 +362,84 @@ def remove_checkpoint(checkpoint: str | Path) -> None:
         path.unlink(missing_ok=True)
 
 
+def start_plan(cfg: EvilConfig, key: jax.Array, start: int) -> tuple[jax.Array, bool]:
+    """(run key, reward negated?) of ES start `start`. Start 0 is the run itself, so one start is Algorithm 1
+    unchanged; other starts fold their index into the key, except that with `restarts.mirror` an odd start keeps
+    its even partner's key and begins from that partner's initial reward negated."""
+    if cfg.restarts.mirror:
+        pair = start // 2
+        return (key if pair == 0 else jax.random.fold_in(key, pair)), bool(start % 2)
+    return (key if start == 0 else jax.random.fold_in(key, start)), False
+
+
+def selection_scores(start_fitness: np.ndarray, window: int) -> np.ndarray:
+    """Score per start: mean ES-mean fitness over the last `window` generations it ran before selection.
+
+    `start_fitness` is `(generations, starts)` with NaN after selection (the `start_fitness` metric). A start
+    whose fitness went non-finite in the window scores +inf: it is never kept over one that stayed finite."""
+    ran = start_fitness[~np.isnan(start_fitness).all(axis=1)]
+    scores = ran[-window:].mean(axis=0)
+    return np.where(np.isfinite(scores), scores, np.inf)
+
+
+def _selection_fitness(history: dict) -> np.ndarray:
+    # The ES mean's own fitness when diagnostics ran, else the population's mean.
+    return history["mean_fitness"] if "mean_fitness" in history else history["fitness_mean"]
+
+
+def _resume(evil: Evil, key, meta: dict, checkpoint, negate: bool = False) -> tuple[EvilState, dict | None]:
+    """Fresh state from `key` (its reward negated if `negate`), or the checkpoint's state and metrics (settings
+    checked) if it exists."""
+    state = evil.init(jax.random.split(key)[0])
+    if negate:
+        state = evil.negate_reward(state)
+    if checkpoint is None:
+        return state, None
+    state_path, metrics_path, meta_path = _checkpoint_paths(checkpoint)
+    if not state_path.exists():
+        return state, None
+    saved = load_json(meta_path)
+    for name in ("config", "key"):
+        if json.loads(json.dumps(saved.get(name))) != json.loads(json.dumps(meta[name])):
+            raise ValueError(
+                f"{meta_path}: checkpoint was written with a different {name}; "
+                "delete it or pass the original settings to resume"
+            )
+    state = _strong(jax.device_put(load_params(state_path, state, allow_nonfinite=True)))
+    done = int(state.generation)
+    history = {k: v[:done] for k, v in load_npz(metrics_path).items()}
+    short = [k for k, v in history.items() if len(v) < done]
+    if short:
+        raise ValueError(f"{metrics_path}: metrics {short} hold fewer than the {done} checkpointed rows")
+    return state, history
+
+
+def _save(checkpoint, state: EvilState, history: dict) -> None:
+    _, metrics_path, _ = _checkpoint_paths(checkpoint)
+    # Metrics first: if the state write is interrupted, the old state simply reads fewer rows.
+    save_npz(metrics_path, **history)
+    save_params(checkpoint, state)
+
+
+def _run_to(evil, state, history, key, generations, checkpoint, on_chunk, extra_rows=None):
+    """Chunks from `state` to `generations`, checkpointing after each. `extra_rows(n)`: columns added to every
+    chunk's rows (the restart record, constant after selection)."""
+    k_run = jax.random.split(key)[1]
+    while int(state.generation) < generations:
+        start = int(state.generation)
+        state, rows = evil.run_chunk(state, k_run, int(evil.cfg.chunk), stop=generations)
+        n = int(state.generation) - start
+        rows = {k: np.asarray(v)[:n] for k, v in jax.device_get(rows).items()}
+        if extra_rows is not None:
+            rows.update(extra_rows(n))
+        history = rows if history is None else {k: np.concatenate([history[k], rows[k]]) for k in rows}
+        if checkpoint is not None:
+            _save(checkpoint, state, history)
+        if on_chunk is not None:
+            on_chunk(int(state.generation), rows, state)
+    return state, history
+
+
 def train_evil(
     cfg: EvilConfig,
     spec: EnvSpec,
@@ -370,52 +454,71 @@ def train_evil(
 ) -> tuple[EvilState, dict[str, np.ndarray]]:
     """Run `generations` generations in chunks of `cfg.chunk`; returns (final state, metrics as numpy arrays).
 
-    After every chunk the checkpoint (if given) is written, then `on_chunk(generations_done, chunk_rows, state)`
-    is called. If `checkpoint` exists, the run resumes from it — with the same seed this gives bit-identical
+    After every chunk the checkpoint (if given) is written, then `on_chunk(generation, chunk_rows, state)` is
+    called. If `checkpoint` exists, the run resumes from it — with the same seed this gives bit-identical
     metrics to an uninterrupted run. Files: `<checkpoint>` (state, flax msgpack), `<checkpoint>.metrics.npz`,
     `<checkpoint>.json` (config and key, checked on resume). `metrics["env_steps"]` is an exact int64 count.
     `evil` reuses an already built (and compiled) `make_evil(cfg, ...)`; a checkpoint at or past `generations`
     is returned as it is.
+
+    With `cfg.restarts.count` = R > 1, R starts (`start_plan`: independent, or mirrored pairs) each run
+    `min(restarts.select_at, generations)` generations (checkpoints `<checkpoint>.start<r>`); the start with the
+    lowest `selection_scores` goes on to `generations`. Its rows then count every start's PPO updates (up to
+    selection: the sum over starts at that generation), and carry `start` (the kept start) and `start_fitness`
+    (generations × R: each start's ES-mean fitness up to selection, NaN after). `on_chunk` sees each start's
+    chunks too; its generation restarts from 0 with every start.
     """
     if evil is not None and evil.cfg != cfg:
         raise ValueError("train_evil: `evil` was built from another config than `cfg`")
     evil = evil or make_evil(cfg, spec, demos, env_params)
-    k_init, k_run = jax.random.split(key)
-    state = evil.init(k_init)
     meta = {"config": dataclasses.asdict(cfg), "key": _key_list(key), "generations": int(generations)}
-    history: dict[str, np.ndarray] | None = None
-    if checkpoint is not None:
-        state_path, metrics_path, meta_path = _checkpoint_paths(checkpoint)
-        if state_path.exists():
-            saved = load_json(meta_path)
-            for name in ("config", "key"):
-                if json.loads(json.dumps(saved.get(name))) != json.loads(json.dumps(meta[name])):
-                    raise ValueError(
-                        f"{meta_path}: checkpoint was written with a different {name}; "
-                        "delete it or pass the original settings to resume"
-                    )
-            state = _strong(jax.device_put(load_params(state_path, state, allow_nonfinite=True)))
-            done = int(state.generation)
-            history = {k: v[:done] for k, v in load_npz(metrics_path).items()}
-            short = [k for k, v in history.items() if len(v) < done]
-            if short:
-                raise ValueError(f"{metrics_path}: metrics {short} hold fewer than the {done} checkpointed rows")
-        else:
-            save_json(meta_path, meta)
-
-    chunk = int(cfg.chunk)
-    while int(state.generation) < generations:
-        start = int(state.generation)
-        state, rows = evil.run_chunk(state, k_run, chunk, stop=generations)
-        rows = {k: np.asarray(v)[: int(state.generation) - start] for k, v in jax.device_get(rows).items()}
-        history = rows if history is None else {k: np.concatenate([history[k], rows[k]]) for k in rows}
-        if checkpoint is not None:
-            # Metrics first: if the state write is interrupted, the old state simply reads fewer rows.
-            save_npz(metrics_path, **history)
-            save_params(state_path, state)
-        if on_chunk is not None:
-            on_chunk(int(state.generation), rows, state)
+    state, history = _resume(evil, key, meta, checkpoint)
+    kept = 0 if history is None or "start" not in history else int(history["start"][0])
+    if cfg.restarts.count > 1 and history is None:
+        state, history, kept = _select_start(evil, key, meta, generations, checkpoint, on_chunk)
+    elif checkpoint is not None and history is None:
+        save_json(_checkpoint_paths(checkpoint)[2], meta)
+    extra = None
+    if cfg.restarts.count > 1:
+        nan = np.full(cfg.restarts.count, np.nan, np.float32)
+        extra = lambda n: {"start": np.full(n, kept, np.int32), "start_fitness": np.tile(nan, (n, 1))}
+    run_key = start_plan(cfg, key, kept)[0]
+    state, history = _run_to(evil, state, history, run_key, generations, checkpoint, on_chunk, extra)
     history = dict(history or {})
     if "inner_updates" in history:
         history["env_steps"] = history["inner_updates"].astype(np.int64) * evil.ppo.steps_per_update
     return state, history
+
+
+def _select_start(evil: Evil, key, meta, generations, checkpoint, on_chunk):
+    """Run every start to the selection generation, keep the best; the kept run's state and rows (with every
+    start's PPO updates counted) become the run's checkpoint, and the starts' own checkpoints are removed."""
+    r = evil.cfg.restarts
+    until = min(r.select_at, generations)
+    runs = []
+    for i in range(r.count):
+        sub = None if checkpoint is None else Path(f"{checkpoint}.start{i}")
+        run_key, negate = start_plan(evil.cfg, key, i)
+        sub_meta = {**meta, "key": _key_list(run_key), "negated": negate, "generations": until}
+        state, history = _resume(evil, run_key, sub_meta, sub, negate)
+        if sub is not None and history is None:
+            save_json(_checkpoint_paths(sub)[2], sub_meta)
+        runs.append(_run_to(evil, state, history, run_key, until, sub, on_chunk))
+    fitness = np.stack([_selection_fitness(h) for _, h in runs], axis=1).astype(np.float32)
+    kept = int(np.argmin(selection_scores(fitness, r.window)))
+    state, history = runs[kept]
+    updates = sum(h["inner_updates"].astype(np.int64) for _, h in runs)
+    history = {
+        **history,
+        "inner_updates": updates.astype(history["inner_updates"].dtype),
+        "env_steps": (updates * evil.ppo.steps_per_update).astype(np.float32),
+        "start": np.full(until, kept, np.int32),
+        "start_fitness": fitness,
+    }
+    state = state.replace(inner_updates=jnp.asarray(sum(int(s.inner_updates) for s, _ in runs), jnp.int32))
+    if checkpoint is not None:
+        save_json(_checkpoint_paths(checkpoint)[2], {**meta, "start": kept})
+        _save(checkpoint, state, history)
+        for i in range(r.count):
+            remove_checkpoint(f"{checkpoint}.start{i}")
+    return state, history, kept

@@ -39,6 +39,13 @@ class LearnedReward:
     def init(self, key):
         return self.net.init(key, jnp.zeros((self.input_dim,)))
 
+    def negated(self, params):
+        """Params of the reward -R: the output layer's kernel and bias change sign (R is linear in them)."""
+        out = f"Dense_{len(self.net.hidden)}"
+        mlp = params["params"]["MLP_0"]
+        flipped = jax.tree.map(jnp.negative, mlp[out])
+        return {**params, "params": {**params["params"], "MLP_0": {**mlp, out: flipped}}}
+
     def values(self, params, features):
         """Reward of precomputed feature vectors (batched or not) — used by distillation and reward maps."""
         return self.scale * self.net.apply(params, features)

@@ -123,15 +123,31 @@ def workers(tasks: int) -> int:
 def map_seeds(fn: Callable, seeds: Iterable[int]) -> list:
     """`[fn(seed) for seed in seeds]`, the seeds spread over `workers()` fresh processes; results in seed order.
 
-    Every seed's run depends only on its own key, so the numbers are those of the serial loop. `fn` must be
-    picklable (a module-level function or a `functools.partial` of one)."""
+    Every seed's run depends only on its own key, so the numbers are those of the serial loop. Any independent
+    tasks work the same way (the experts stage maps its two dynamics). `fn` must be picklable (a module-level
+    function or a `functools.partial` of one)."""
     seeds = list(seeds)
     n = workers(len(seeds))
     if n == 1:
         return [fn(seed) for seed in seeds]
     # spawn, not fork: a forked JAX runtime (threads, compiled state) is not safe to reuse.
-    with ProcessPoolExecutor(n, mp_context=multiprocessing.get_context("spawn")) as pool:
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(n, mp_context=ctx, initializer=_die_with_parent, initargs=(os.getpid(),)) as pool:
         return list(pool.map(fn, seeds))
+
+
+def _die_with_parent(parent: int) -> None:
+    """Worker initialiser: a stage killed outright (SIGKILL, OOM) takes its workers with it, so no orphan goes
+    on writing checkpoints and outputs beside the rerun that resumes from them (Linux; elsewhere a no-op)."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    import signal
+
+    PR_SET_PDEATHSIG = 1
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != parent:  # the parent died before the request took hold
+        os._exit(1)
 
 
 def config_seed(cfg: Config) -> int:

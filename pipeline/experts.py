@@ -12,6 +12,7 @@ and results/experts/<env>/{metrics.json, trajectories.npz, summary_rows.json}.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import sys
 import time
 
@@ -29,7 +30,16 @@ from evil.evaluate import random_act_fn, summarize
 from evil.io import save_csv, save_json, save_npz, save_params
 from evil.oracles import oracle_act_fn
 from evil.ppo import make_policy
-from pipeline.common import DATA, RESULTS, Progress, config_seed, run_main, summary_row, write_stage_summary
+from pipeline.common import (
+    DATA,
+    RESULTS,
+    Progress,
+    config_seed,
+    map_seeds,
+    run_main,
+    summary_row,
+    write_stage_summary,
+)
 
 DYNAMICS = ("train", "test")
 
@@ -80,7 +90,10 @@ def trajectories_for_app(spec: EnvSpec, demos_by_dyn: dict, params_by_dyn: dict,
     return out
 
 
-def run(env_name: str, cfg: Config) -> None:
+def expert_for_dynamics(env_name: str, cfg: Config, index: int) -> dict:
+    """One dynamics (`DYNAMICS[index]`) of `experts@<env>`: train the expert (checkpointed), write its agent,
+    curve and demonstrations, and measure it. Returns its metrics, summary rows and the app's demos."""
+    dyn = DYNAMICS[index]
     ecfg = getattr(cfg.experts, env_name)
     spec = make_env_from_config(cfg.envs, env_name)
     ppo_cfg = ecfg.ppo.build()
@@ -88,111 +101,116 @@ def run(env_name: str, cfg: Config) -> None:
     seed = config_seed(cfg)
     data_dir, res_dir = DATA / "experts" / env_name, RESULTS / "experts" / env_name
     episodes = cfg.evaluation.episodes
-    metrics, rows, demos_by_dyn = {"env": env_name, "seed": seed}, [], {}
-    params_by_dyn = {"train": spec.train_params, "test": spec.test_params}
-    for i, dyn in enumerate(DYNAMICS):
-        env_params = params_by_dyn[dyn]
-        key = jax.random.fold_in(jax.random.PRNGKey(seed), i)
-        k_train, k_demo, k_held, k_eval = jax.random.split(key, 4)
-        start = time.time()
-        fp = fingerprint(dataclasses.asdict(ecfg), dataclasses.asdict(getattr(cfg.envs, env_name)), seed, dyn)
-        bar = Progress(ecfg.num_updates, f"experts@{env_name} {dyn}")
-        agent, curve = train_expert(
-            ppo_cfg,
-            spec.env,
-            env_params,
-            k_train,
-            ecfg.num_updates,
-            chunk=ecfg.chunk,
-            checkpoint=checkpoint_file(f"experts/{env_name}/{dyn}", fp),
-            on_resume=lambda done, dyn=dyn: print(
-                f"resuming experts@{env_name} {dyn} from its checkpoint at update {done}", file=sys.stderr
-            ),
-            on_chunk=lambda s, done, bar=bar: bar.update(
-                done, f"return {np.nanmean(np.asarray(s['metrics']['true_return'][max(done - 5, 0) : done])):.3f}"
-            ),
-        )
-        train_s = time.time() - start
-        save_params(data_dir / f"{dyn}_agent.msgpack", agent)
-        save_csv(
-            res_dir / f"curve_{dyn}.csv",
-            {
-                "update": np.arange(1, ecfg.num_updates + 1),
-                "env_steps": curve["env_steps"],
-                "true_return": curve["true_return"],
-            },
-        )
-        act = policy_act_fn(policy, agent)
-        demos = jax.jit(lambda k, act=act, p=env_params: rollout(spec.env, p, act, k, ecfg.demos))(k_demo)
-        heldout = jax.jit(lambda k, act=act, p=env_params: rollout(spec.env, p, act, k, ecfg.heldout))(k_held)
-        expert_r, expert_steps = _returns_and_steps(spec, env_params, act, k_eval, episodes)
-        random_r, _ = _returns_and_steps(spec, env_params, random_act_fn(spec.env, env_params), k_eval, episodes)
-        meta = dict(
-            env=env_name,
-            dynamics=dyn,
-            env_params=env_params_to_dict(env_params),
-            expert_return=float(expert_r.mean()),
-            seed=seed,
-        )
-        save_demos(data_dir / f"{dyn}_demos", demos, kind="demos", **meta)
-        save_demos(data_dir / f"{dyn}_heldout", heldout, kind="heldout", **meta)
-        for n in ecfg.demo_subsets:
-            save_demos(data_dir / f"{dyn}_demos_n{n}", demos.subset(n), kind="demos", **meta)
-        from evil.evaluate import demos_cross_entropy
+    env_params = {"train": spec.train_params, "test": spec.test_params}[dyn]
+    key = jax.random.fold_in(jax.random.PRNGKey(seed), index)
+    k_train, k_demo, k_held, k_eval = jax.random.split(key, 4)
+    start = time.time()
+    fp = fingerprint(dataclasses.asdict(ecfg), dataclasses.asdict(getattr(cfg.envs, env_name)), seed, dyn)
+    bar = Progress(ecfg.num_updates, f"experts@{env_name} {dyn}")
+    agent, curve = train_expert(
+        ppo_cfg,
+        spec.env,
+        env_params,
+        k_train,
+        ecfg.num_updates,
+        chunk=ecfg.chunk,
+        checkpoint=checkpoint_file(f"experts/{env_name}/{dyn}", fp),
+        on_resume=lambda done: print(
+            f"resuming experts@{env_name} {dyn} from its checkpoint at update {done}", file=sys.stderr
+        ),
+        on_chunk=lambda s, done: bar.update(
+            done, f"return {np.nanmean(np.asarray(s['metrics']['true_return'][max(done - 5, 0) : done])):.3f}"
+        ),
+    )
+    train_s = time.time() - start
+    save_params(data_dir / f"{dyn}_agent.msgpack", agent)
+    save_csv(
+        res_dir / f"curve_{dyn}.csv",
+        {
+            "update": np.arange(1, ecfg.num_updates + 1),
+            "env_steps": curve["env_steps"],
+            "true_return": curve["true_return"],
+        },
+    )
+    act = policy_act_fn(policy, agent)
+    demos = jax.jit(lambda k: rollout(spec.env, env_params, act, k, ecfg.demos))(k_demo)
+    heldout = jax.jit(lambda k: rollout(spec.env, env_params, act, k, ecfg.heldout))(k_held)
+    expert_r, expert_steps = _returns_and_steps(spec, env_params, act, k_eval, episodes)
+    random_r, _ = _returns_and_steps(spec, env_params, random_act_fn(spec.env, env_params), k_eval, episodes)
+    meta = dict(
+        env=env_name,
+        dynamics=dyn,
+        env_params=env_params_to_dict(env_params),
+        expert_return=float(expert_r.mean()),
+        seed=seed,
+    )
+    save_demos(data_dir / f"{dyn}_demos", demos, kind="demos", **meta)
+    save_demos(data_dir / f"{dyn}_heldout", heldout, kind="heldout", **meta)
+    for n in ecfg.demo_subsets:
+        save_demos(data_dir / f"{dyn}_demos_n{n}", demos.subset(n), kind="demos", **meta)
+    from evil.evaluate import demos_cross_entropy
 
-        heldout_ce = float(jax.jit(lambda a, d: demos_cross_entropy(policy, a, d))(agent, heldout))
-        m = {
-            "expert_return": float(expert_r.mean()),
-            "expert_return_se": summarize(expert_r)["se"],
-            "random_return": float(random_r.mean()),
-            "expert_steps": float(expert_steps.mean()),
-            "heldout_cross_entropy": heldout_ce,
-            "demo_return": float(demos.returns.mean()),
-            "train_s": train_s,
-            "env_steps": int(ecfg.num_updates * ppo_cfg.steps_per_update),
-        }
-        if ecfg.convergence_check:
-            longer, _ = train_expert(ppo_cfg, spec.env, env_params, k_train, 2 * ecfg.num_updates)
-            longer_r, _ = _returns_and_steps(spec, env_params, policy_act_fn(policy, longer), k_eval, episodes)
-            m["longer_run_return"] = float(longer_r.mean())
-        oracle = oracle_act_fn(spec, env_params)
-        if oracle is not None:
-            oracle_r, oracle_steps = _returns_and_steps(spec, env_params, oracle, k_eval, episodes)
-            m.update(
-                oracle_return=float(oracle_r.mean()),
-                oracle_steps=float(oracle_steps.mean()),
-                return_over_oracle=float(expert_r.mean() / max(oracle_r.mean(), 1e-8)),
-                steps_over_oracle=float(expert_steps.mean() / max(oracle_steps.mean(), 1e-8)),
-            )
-        if spec.name == "gridworld":
-            m.update(gridworld_demo_quality(spec, env_params, policy, agent, demos))
-        metrics[dyn] = m
-        demos_by_dyn[dyn] = demos
-        common = dict(stage="experts", env=env_name, variant="", seed=seed, dynamics=dyn, wall_s=train_s)
-        rows.append(
-            summary_row(
-                **common,
-                method="expert",
-                normalized_return=1.0,
-                cross_entropy=heldout_ce,
-                env_steps=m["env_steps"],
-                **{"return": m["expert_return"]},
-            )
+    heldout_ce = float(jax.jit(lambda a, d: demos_cross_entropy(policy, a, d))(agent, heldout))
+    m = {
+        "expert_return": float(expert_r.mean()),
+        "expert_return_se": summarize(expert_r)["se"],
+        "random_return": float(random_r.mean()),
+        "expert_steps": float(expert_steps.mean()),
+        "heldout_cross_entropy": heldout_ce,
+        "demo_return": float(demos.returns.mean()),
+        "train_s": train_s,
+        "env_steps": int(ecfg.num_updates * ppo_cfg.steps_per_update),
+    }
+    if ecfg.convergence_check:
+        longer, _ = train_expert(ppo_cfg, spec.env, env_params, k_train, 2 * ecfg.num_updates)
+        longer_r, _ = _returns_and_steps(spec, env_params, policy_act_fn(policy, longer), k_eval, episodes)
+        m["longer_run_return"] = float(longer_r.mean())
+    oracle = oracle_act_fn(spec, env_params)
+    if oracle is not None:
+        oracle_r, oracle_steps = _returns_and_steps(spec, env_params, oracle, k_eval, episodes)
+        m.update(
+            oracle_return=float(oracle_r.mean()),
+            oracle_steps=float(oracle_steps.mean()),
+            return_over_oracle=float(expert_r.mean() / max(oracle_r.mean(), 1e-8)),
+            steps_over_oracle=float(expert_steps.mean() / max(oracle_steps.mean(), 1e-8)),
         )
-        rows.append(
-            summary_row(
-                **common,
-                method="random",
-                normalized_return=0.0,
-                cross_entropy=float(np.log(spec.action_dim)) if spec.discrete else float("nan"),
-                env_steps=0,
-                **{"return": m["random_return"]},
-            )
-        )
-        print(f"{env_name}/{dyn}: " + ", ".join(f"{k}={v:.4g}" for k, v in m.items()))
+    if spec.name == "gridworld":
+        m.update(gridworld_demo_quality(spec, env_params, policy, agent, demos))
+    common = dict(stage="experts", env=env_name, variant="", seed=seed, dynamics=dyn, wall_s=train_s)
+    rows = [
+        summary_row(
+            **common,
+            method="expert",
+            normalized_return=1.0,
+            cross_entropy=heldout_ce,
+            env_steps=m["env_steps"],
+            **{"return": m["expert_return"]},
+        ),
+        summary_row(
+            **common,
+            method="random",
+            normalized_return=0.0,
+            cross_entropy=float(np.log(spec.action_dim)) if spec.discrete else float("nan"),
+            env_steps=0,
+            **{"return": m["random_return"]},
+        ),
+    ]
+    print(f"{env_name}/{dyn}: " + ", ".join(f"{k}={v:.4g}" for k, v in m.items()))
+    return {"metrics": m, "rows": rows, "demos": jax.device_get(demos)}
+
+
+def run(env_name: str, cfg: Config) -> None:
+    """Both dynamics, side by side in worker processes (`pipeline.common.map_seeds`), then the stage's files."""
+    spec = make_env_from_config(cfg.envs, env_name)
+    res_dir = RESULTS / "experts" / env_name
+    results = map_seeds(functools.partial(expert_for_dynamics, env_name, cfg), range(len(DYNAMICS)))
+    by_dyn = dict(zip(DYNAMICS, results, strict=True))
+    metrics = {"env": env_name, "seed": config_seed(cfg), **{d: r["metrics"] for d, r in by_dyn.items()}}
+    demos_by_dyn = {d: r["demos"] for d, r in by_dyn.items()}
+    params_by_dyn = {"train": spec.train_params, "test": spec.test_params}
     save_npz(res_dir / "trajectories.npz", **trajectories_for_app(spec, demos_by_dyn, params_by_dyn))
     save_json(res_dir / "metrics.json", metrics)
-    write_stage_summary(res_dir / "summary_rows.json", rows)
+    write_stage_summary(res_dir / "summary_rows.json", [row for r in results for row in r["rows"]])
 
 
 def main(argv=None):

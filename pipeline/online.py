@@ -87,14 +87,22 @@ def evil_seed(env: str, cfg: Config, seed: int) -> dict:
     """One seed of `online@<env>-evil`: train (checkpointed), save the reward and its maps, judge it.
 
     Returns the seed's metrics, summary row and curves for the stage to merge."""
-    from evil.es import remove_checkpoint, train_evil
+    from evil.es import remove_checkpoint, selection_scores, train_evil
 
     ecfg = getattr(cfg.evil, env)
     spec, demos, evil = _evil_for(env, cfg)
     out_data, out_res = DATA / "online" / f"{env}-evil", RESULTS / "online" / f"{env}-evil"
     key = jax.random.PRNGKey(seed)
     start = time.time()
-    bar = Progress(ecfg.generations, f"online@{env}-evil seed {seed}")
+    # Restarts: every start runs to the selection generation, then the kept one goes on.
+    starts = ecfg.restarts.count
+    total = ecfg.generations + (starts - 1) * min(ecfg.restarts.select_at, ecfg.generations)
+    bar, progress = Progress(total, f"online@{env}-evil seed {seed}"), [0]
+
+    def on_chunk(done, rows, state):
+        progress[0] = done if starts == 1 else progress[0] + len(rows["k"])
+        bar.update(progress[0], f"fitness {float(np.mean(rows['mean_fitness'][-1:])):.3f} k={int(rows['k'][-1])}")
+
     demos_file = DATA / "experts" / env / "train_demos.npz"
     env_cfg = dataclasses.asdict(getattr(cfg.envs, env))
     fp = fingerprint(dataclasses.asdict(ecfg), env_cfg, seed, file_digest(demos_file))
@@ -107,9 +115,7 @@ def evil_seed(env: str, cfg: Config, seed: int) -> dict:
         ecfg.generations,
         evil=evil,
         checkpoint=ckpt,
-        on_chunk=lambda done, rows, st: bar.update(
-            done, f"fitness {float(np.mean(rows['mean_fitness'][-1:])):.3f} k={int(rows['k'][-1])}"
-        ),
+        on_chunk=on_chunk,
     )
     wall = time.time() - start
     remove_checkpoint(ckpt)  # finished: the checkpoint has served its purpose
@@ -126,6 +132,9 @@ def evil_seed(env: str, cfg: Config, seed: int) -> dict:
         "final_mean_fitness": float(hist["mean_fitness"][-1]),
         "final_true_fitness": float(hist["true_fitness"][-1]),
     }
+    if starts > 1:
+        scores = selection_scores(hist["start_fitness"], ecfg.restarts.window)
+        metrics.update(kept_start=int(hist["start"][0]), start_scores=[float(x) for x in scores])
     g = np.arange(1, len(hist["mean_fitness"]) + 1)
     curves = {
         "seed": np.full(len(g), seed),

@@ -57,6 +57,12 @@ def test_profile_overlays_base_and_overrides_win(tmp_path):
         ),
         ("envs:\n  gridworld:\n    test_door_col: 9\n", "envs.gridworld.test_door_col", "< size"),
         ("seeds: []\n", "seeds", "non-empty"),
+        ("evil:\n  gridworld:\n    restarts: {count: 0}\n", "evil.gridworld.restarts.count", ">= 1"),
+        (
+            "evil:\n  reacher:\n    restarts: {select_at: 4, window: 5}\n",
+            "evil.reacher.restarts.window",
+            "<= restarts.select_at",
+        ),
         ("profiles:\n  smoke:\n    evil:\n      gridworld:\n        popsize: 4\n", "profiles.smoke", "popsize"),
     ],
 )

@@ -6,6 +6,7 @@ the expert's action `(context + 1) % 3`.
 """
 
 import dataclasses
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -14,10 +15,10 @@ import pytest
 from flax import struct
 from gymnax.environments import environment, spaces
 
-from evil.config import DistillConfig, EvilConfig, InnerLoopConfig, PPOSchema, RewardNetConfig
+from evil.config import DistillConfig, EvilConfig, InnerLoopConfig, PPOSchema, RestartConfig, RewardNetConfig
 from evil.demos import rollout
 from evil.envs import EnvSpec
-from evil.es import STRATEGIES, make_evil, make_strategy, train_evil
+from evil.es import STRATEGIES, make_evil, make_strategy, selection_scores, start_plan, train_evil
 from evil.rewards import make_learned_reward
 
 CONTEXTS, ACTIONS = 3, 3
@@ -232,6 +233,88 @@ def test_same_seed_same_metrics_and_resume_is_bit_identical(bandit, learner, tmp
         train_evil(other_cfg, spec, demos, key, gens, checkpoint=ckpt)
     with pytest.raises(ValueError, match="another config"):
         train_evil(other_cfg, spec, demos, key, gens, evil=evil)
+
+
+def test_restarts_keep_the_start_with_the_best_fitness_and_count_every_start(bandit, learner, tmp_path):
+    spec, demos = bandit
+    single_evil, single = learner
+    c = dataclasses.replace(single, restarts=RestartConfig(count=3, select_at=10, window=4))
+    evil = make_evil(c, spec, demos, diagnostics=False)
+    key, gens = jax.random.PRNGKey(3), 25
+    final, hist = train_evil(c, spec, demos, key, gens, evil=evil)
+    # Each start is the one-start run from its own key; the kept one is the lowest mean fitness over the window.
+    keys = [start_plan(c, key, i) for i in range(3)]
+    assert keys[0][0] is key and not any(negated for _, negated in keys)
+    alone = [train_evil(single, spec, demos, k, gens, evil=single_evil)[1] for k, _ in keys]
+    expected = np.stack([a["fitness_mean"][:10] for a in alone], axis=1)
+    np.testing.assert_array_equal(hist["start_fitness"][:10], expected)
+    assert np.isnan(hist["start_fitness"][10:]).all()
+    scores = expected[6:10].mean(axis=0)
+    kept = int(np.argmin(scores))
+    assert len(set(scores.tolist())) == 3 and (hist["start"] == kept).all()
+    np.testing.assert_array_equal(selection_scores(hist["start_fitness"], 4), scores)
+    # ...and goes on exactly as it would have alone, while every start's PPO updates are counted.
+    for name in ("fitness", "fitness_mean", "k", "l1_after", "warm_started"):
+        np.testing.assert_array_equal(hist[name], alone[kept][name], err_msg=name)
+    others = sum(int(alone[i]["inner_updates"][9]) for i in range(3) if i != kept)
+    np.testing.assert_array_equal(hist["inner_updates"][:10], sum(a["inner_updates"][:10] for a in alone))
+    np.testing.assert_array_equal(hist["inner_updates"][10:], alone[kept]["inner_updates"][10:] + others)
+    assert int(final.inner_updates) == int(hist["inner_updates"][-1])
+    # A diverged start never wins.
+    assert selection_scores(np.array([[np.nan, 2.0], [np.inf, 2.0]]), 2).tolist() == [np.inf, 2.0]
+
+    # Interrupted inside the second start, then after selection: each resume ends where the full run did.
+    class Interrupt(Exception):
+        pass
+
+    ckpt, calls = tmp_path / "evil.msgpack", []
+
+    def interrupt_at(n):
+        def on_chunk(done, rows, state):
+            calls.append(done)
+            if len(calls) == n:
+                raise Interrupt
+
+        return on_chunk
+
+    with pytest.raises(Interrupt):  # start 0: 10; start 1: 10 <- here
+        train_evil(c, spec, demos, key, gens, on_chunk=interrupt_at(2), checkpoint=ckpt, evil=evil)
+    assert Path(f"{ckpt}.start0").exists() and not ckpt.exists()
+    calls.clear()
+    with pytest.raises(Interrupt):  # start 2: 10, then the kept start's 20 <- here
+        train_evil(c, spec, demos, key, gens, on_chunk=interrupt_at(2), checkpoint=ckpt, evil=evil)
+    assert ckpt.exists() and not list(tmp_path.glob("*.start*"))
+    calls.clear()
+    resumed, again = train_evil(c, spec, demos, key, gens, on_chunk=interrupt_at(0), checkpoint=ckpt, evil=evil)
+    assert calls == [25] and set(again) == set(hist)
+    for name in hist:
+        np.testing.assert_array_equal(again[name], hist[name], err_msg=name)
+    for a, b in zip(jax.tree.leaves(resumed), jax.tree.leaves(final), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert evil._run_chunk_jit._cache_size() == 1
+
+
+def test_mirrored_starts_begin_from_the_negated_reward_with_the_same_keys(bandit, learner):
+    spec, demos = bandit
+    single_evil, single = learner
+    c = dataclasses.replace(single, restarts=RestartConfig(count=4, select_at=5, window=2, mirror=True))
+    key = jax.random.PRNGKey(5)
+    plan = [start_plan(c, key, i) for i in range(4)]
+    assert [negated for _, negated in plan] == [False, True, False, True]
+    assert plan[0][0] is key and plan[1][0] is key and np.array_equal(plan[2][0], plan[3][0])
+    assert not np.array_equal(plan[0][0], plan[2][0])
+    evil = make_evil(c, spec, demos, diagnostics=False)
+    state = evil.init(jax.random.split(key)[0])
+    flipped = evil.negate_reward(state)
+    features = jnp.asarray(demos.next_obs.reshape(-1, spec.obs_dim))
+    r, r_neg = (evil.reward.values(evil.mean_genome(s)["reward"], features) for s in (state, flipped))
+    np.testing.assert_array_equal(np.asarray(r_neg), -np.asarray(r))
+    assert float(jnp.abs(r).max()) > 0 and jax.tree.structure(flipped) == jax.tree.structure(state)
+    _, hist = train_evil(c, spec, demos, key, 8, evil=evil)
+    _, first = train_evil(single, spec, demos, key, 5, evil=single_evil)
+    np.testing.assert_array_equal(hist["start_fitness"][:5, 0], first["fitness_mean"])  # start 0: the plain run
+    assert not np.array_equal(hist["start_fitness"][:5, 1], first["fitness_mean"])  # its mirror: another run
+    assert int(hist["start"][0]) == int(np.argmin(hist["start_fitness"][3:5].mean(axis=0)))
 
 
 def test_genome_takes_extra_entries_and_requires_a_reward(bandit):

@@ -9,6 +9,7 @@ that read it; a queued 2-point sweep runs; a killed stage resumes from its check
 
 from __future__ import annotations
 
+import csv
 import json
 import os
 import shutil
@@ -18,6 +19,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from evil.config import load_config
@@ -101,6 +103,14 @@ def test_smoke_pipeline_writes_the_results_contract(smoke_repo):
     for stem in ("train_demos", "test_demos", "train_heldout", "test_heldout"):
         assert (smoke_repo / f"data/experts/gridworld/{stem}.npz").is_file()
     assert (smoke_repo / "data/experts/pointmass/train_demos_n1.npz").is_file()
+    # The smoke profile runs two ES starts: the kept one is recorded, and the budget counts both.
+    evil = json.loads((smoke_repo / "results/online/gridworld-evil/metrics.json").read_text())["seed0"]
+    assert evil["kept_start"] == min(range(2), key=lambda i: evil["start_scores"][i])
+    with open(smoke_repo / "results/online/gridworld-evil/curves.csv") as f:
+        steps = [float(row["env_steps"]) for row in csv.DictReader(f)]
+    per_generation = steps[0] / 2  # a generation's cost (k is fixed in smoke); both starts ran generations 1, 2
+    assert np.diff([0, *steps]).tolist() == [2 * per_generation] * 2 + [per_generation] * 2, steps
+    assert evil["env_steps"] == steps[-1]
 
 
 def test_dvc_status_is_clean_after_repro(smoke_repo):
