@@ -388,8 +388,8 @@ def _selection_fitness(history: dict) -> np.ndarray:
 
 
 def _resume(evil: Evil, key, meta: dict, checkpoint, negate: bool = False) -> tuple[EvilState, dict | None]:
-    """Fresh state from `key` (its reward negated if `negate`), or the checkpoint's state and metrics (settings
-    checked) if it exists."""
+    """Fresh state from `key` (its reward negated if `negate`; a fresh checkpoint's meta is written), or the
+    checkpoint's state and metrics (settings checked) if it exists."""
     state = evil.init(jax.random.split(key)[0])
     if negate:
         state = evil.negate_reward(state)
@@ -397,6 +397,7 @@ def _resume(evil: Evil, key, meta: dict, checkpoint, negate: bool = False) -> tu
         return state, None
     state_path, metrics_path, meta_path = _checkpoint_paths(checkpoint)
     if not state_path.exists():
+        save_json(meta_path, meta)
         return state, None
     saved = load_json(meta_path)
     for name in ("config", "key"):
@@ -476,8 +477,6 @@ def train_evil(
     kept = 0 if history is None or "start" not in history else int(history["start"][0])
     if cfg.restarts.count > 1 and history is None:
         state, history, kept = _select_start(evil, key, meta, generations, checkpoint, on_chunk)
-    elif checkpoint is not None and history is None:
-        save_json(_checkpoint_paths(checkpoint)[2], meta)
     extra = None
     if cfg.restarts.count > 1:
         nan = np.full(cfg.restarts.count, np.nan, np.float32)
@@ -501,8 +500,6 @@ def _select_start(evil: Evil, key, meta, generations, checkpoint, on_chunk):
         run_key, negate = start_plan(evil.cfg, key, i)
         sub_meta = {**meta, "key": _key_list(run_key), "negated": negate, "generations": until}
         state, history = _resume(evil, run_key, sub_meta, sub, negate)
-        if sub is not None and history is None:
-            save_json(_checkpoint_paths(sub)[2], sub_meta)
         runs.append(_run_to(evil, state, history, run_key, until, sub, on_chunk))
     fitness = np.stack([_selection_fitness(h) for _, h in runs], axis=1).astype(np.float32)
     kept = int(np.argmin(selection_scores(fitness, r.window)))
