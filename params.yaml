@@ -102,9 +102,10 @@ evil:
     # finishing fast and never finishing, the fitness is flat on each side (benchmarks/offset_scan.py), and one
     # start in three settled on the wrong side (see the issue note).
     restarts: {count: 2, select_at: 10, window: 5, mirror: true}
-    # Gentle: 10 Adam steps of 1e-4 shrink an idle weight by ~1e-3 per generation (lr 1e-3 zeroed the wall weights
-    # within ~10 generations, but both probed seeds then failed - see the issue note).
-    distill: {enabled: true, steps: 10, lr: 0.0001, l1: 0.0001}
+    # 10 Adam steps of 1e-3 per generation zero the weights the train layout never exercises (the wall channel),
+    # so a wall on the test layout reads as neutral. Chosen on fresh probe seeds 6-10 with the restarts above
+    # (train 0.91 vs 0.74, test 0.50 vs 0.15 for lr 1e-4); with one start it had failed two seeds (issue note).
+    distill: {enabled: true, steps: 10, lr: 0.001, l1: 0.0001}
     # Linear in the one-hot grid (layers 0): a 2x64 tanh MLP (10.7k weights) barely moved with 16 members in 40
     # generations (train 0.69, test -0.06 on seed 0); the linear reward (101 weights): 0.86 / 0.94.
     reward: {hidden: 64, layers: 0, activation: tanh, state_action: false, init_scale: 1.0}

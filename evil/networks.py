@@ -4,6 +4,7 @@ from collections.abc import Sequence
 
 import distrax
 import flax.linen as nn
+import jax
 import jax.numpy as jnp
 import numpy as np
 
@@ -14,6 +15,23 @@ def activation_fn(name: str):
     if name not in ACTIVATIONS:
         raise ValueError(f"unknown activation {name!r}; expected one of {sorted(ACTIVATIONS)}")
     return ACTIVATIONS[name]
+
+
+def orthogonal(scale: float):
+    """flax's orthogonal initializer, with its QR run one matrix at a time under `vmap` (same numbers).
+
+    Why: jaxlib's CPU LAPACK kernels split a *batched* QR over XLA's intra-op thread pool and block the calling
+    pool thread until the pieces finish. When as many batched QRs run at once as the pool has threads (two on a
+    2-core machine: PPO's vmapped train inits actor and critic side by side), every thread waits on work that
+    no thread is free to run, and the process hangs at 0 % CPU for good (gdb: `jax::ParallelBatchMap` ->
+    `BlockingCounter::Wait` in both `tf_XLAEigen` threads). An unbatched QR never uses the pool, so
+    `sequential_vmap` turns the batch into a loop of single QRs; init cost is negligible beside training."""
+    base = nn.initializers.orthogonal(scale)
+
+    def init(key, shape, dtype=jnp.float32):
+        return jax.custom_batching.sequential_vmap(lambda k: base(k, shape, dtype))(key)
+
+    return init
 
 
 class MLP(nn.Module):
@@ -28,8 +46,8 @@ class MLP(nn.Module):
     def __call__(self, x):
         act = activation_fn(self.activation)
         for width in self.hidden:
-            x = act(nn.Dense(width, kernel_init=nn.initializers.orthogonal(np.sqrt(2)))(x))
-        return nn.Dense(self.out_dim, kernel_init=nn.initializers.orthogonal(self.out_scale))(x)
+            x = act(nn.Dense(width, kernel_init=orthogonal(np.sqrt(2)))(x))
+        return nn.Dense(self.out_dim, kernel_init=orthogonal(self.out_scale))(x)
 
 
 class ActorCritic(nn.Module):

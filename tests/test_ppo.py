@@ -1,13 +1,16 @@
 """PPO: learns, is wired to the learned reward, vmaps over rewards and dynamics, and never retraces on k."""
 
+import flax.linen as nn
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from evil._xla import lapack_calls
 from evil.demos import policy_act_fn
 from evil.envs import make_env
 from evil.evaluate import episode_returns, random_act_fn, summarize
+from evil.networks import orthogonal
 from evil.ppo import PPOConfig, RunningStats, make_policy, make_train
 from evil.rewards import make_learned_reward
 
@@ -132,3 +135,27 @@ def test_chunked_training_equals_one_call():
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     np.testing.assert_array_equal(np.asarray(m_whole["entropy"][3:]), np.asarray(m2["entropy"][3:]))
     np.testing.assert_array_equal(np.asarray(m_whole["entropy"][:3]), np.asarray(m1["entropy"][:3]))
+
+
+def test_vmapped_training_makes_only_unbatched_lapack_calls():
+    # A batched QR (vmapped orthogonal init) can hang XLA's CPU pool for good; a population x seeds PPO program
+    # must keep every LAPACK call unbatched. The QRs are there (the check is not vacuous), one matrix each.
+    spec = make_env("gridworld")
+    reward = make_learned_reward(spec.obs_dim, spec.action_dim, spec.discrete, hidden=16, layers=1)
+    train = make_train(SMALL, spec.env, reward, max_updates=2)
+    population = jax.vmap(reward.init)(jax.random.split(jax.random.PRNGKey(0), 3))
+    seeds = jax.random.split(jax.random.PRNGKey(1), 2)
+    per_seed = jax.vmap(lambda k, rp: train(k, rp, spec.train_params, 2)[1], in_axes=(0, None))
+    hlo = jax.jit(jax.vmap(per_seed, in_axes=(None, 0))).lower(seeds, population).as_text()
+    calls = lapack_calls(hlo)
+    assert any(name.endswith("geqrf_ffi") for name, _ in calls), calls
+    assert all(dims == 0 for _, dims in calls), calls
+
+
+def test_orthogonal_init_matches_flax_bit_for_bit_under_vmap():
+    keys = jax.random.split(jax.random.PRNGKey(2), 6).reshape(2, 3, -1)
+    ours = jax.jit(jax.vmap(jax.vmap(lambda k: orthogonal(0.5)(k, (7, 4)))))(keys)
+    flax_init = jax.jit(jax.vmap(jax.vmap(lambda k: nn.initializers.orthogonal(0.5)(k, (7, 4)))))(keys)
+    np.testing.assert_array_equal(np.asarray(ours), np.asarray(flax_init))
+    gram = np.einsum("abij,abik->abjk", np.asarray(ours), np.asarray(ours))
+    np.testing.assert_allclose(gram, np.broadcast_to(0.25 * np.eye(4), gram.shape), atol=1e-5)
