@@ -24,7 +24,7 @@ from pathlib import Path
 import jax
 
 from evil.config import load_config
-from evil.envs import make_env_from_config
+from evil.envs import DYNAMICS, make_env_from_config
 from evil.es import make_evil, selection_scores, train_evil
 from evil.io import save_reward
 from pipeline.online import demos_of, judge_reward
@@ -51,7 +51,8 @@ def main() -> None:
         if args.save:
             save_reward(Path(args.save) / f"seed{seed}" / "reward", evil_.reward, params, env=args.env, seed=seed)
         judged = {}
-        for i, (dyn, env_params) in enumerate((("train", spec.train_params), ("test", spec.test_params))):
+        for i, dyn in enumerate(DYNAMICS):
+            env_params = spec.params(dyn)
             key = jax.random.PRNGKey(1000 * (i + 1) + seed)  # the online stage judges train with 1000 + seed
             judged[dyn] = judge_reward(cfg, spec, env_params, dyn, evil_.reward, params, key)
         fitness = hist["mean_fitness"]

@@ -366,10 +366,9 @@ def start_plan(cfg: EvilConfig, key: jax.Array, start: int) -> tuple[jax.Array, 
     """(run key, reward negated?) of ES start `start`. Start 0 is the run itself, so one start is Algorithm 1
     unchanged; other starts fold their index into the key, except that with `restarts.mirror` an odd start keeps
     its even partner's key and begins from that partner's initial reward negated."""
-    if cfg.restarts.mirror:
-        pair = start // 2
-        return (key if pair == 0 else jax.random.fold_in(key, pair)), bool(start % 2)
-    return (key if start == 0 else jax.random.fold_in(key, start)), False
+    mirror = cfg.restarts.mirror
+    index = start // 2 if mirror else start  # the key's index: a mirrored pair shares one
+    return (key if index == 0 else jax.random.fold_in(key, index)), mirror and start % 2 == 1
 
 
 def selection_scores(start_fitness: np.ndarray, window: int) -> np.ndarray:

@@ -103,13 +103,13 @@ def parse_env_overrides(spec, base_params, pairs: list[str]):
 
 def main(argv: list[str] | None = None) -> None:
     from evil.config import ConfigError, load_config
-    from evil.envs import make_env_from_config
+    from evil.envs import DYNAMICS, make_env_from_config
     from evil.io import FileFormatError, load_json, load_reward
 
     ap = argparse.ArgumentParser(prog="python -m evil.transfer", description=__doc__.split("\n\n")[0])
     ap.add_argument("--reward", required=True, help="saved reward stem (<stem>.msgpack + <stem>.json)")
     ap.add_argument("--env", required=True, help="gridworld | pointmass | reacher | cartpole")
-    ap.add_argument("--dynamics", default="test", choices=("train", "test"), help="base dynamics (default test)")
+    ap.add_argument("--dynamics", default="test", choices=DYNAMICS, help="base dynamics (default test)")
     ap.add_argument("--params", default="params.yaml", help="params file for the env and PPO settings")
     ap.add_argument("--updates", type=int, default=None, help="PPO updates (default: transfer.<env>.num_updates)")
     ap.add_argument("--seeds", type=int, default=3, help="fresh PPO agents to average (default 3)")
@@ -133,7 +133,7 @@ def main(argv: list[str] | None = None) -> None:
     if meta.get("env") not in (None, args.env):
         print(f"error: {args.reward}: the reward was learned on {meta['env']!r}, not {args.env!r}", file=sys.stderr)
         raise SystemExit(2)
-    base = spec.train_params if args.dynamics == "train" else spec.test_params
+    base = spec.params(args.dynamics)
     env_params = parse_env_overrides(spec, base, args.overrides)
     tcfg = getattr(cfg.transfer, args.env)
     ppo_cfg = tcfg.ppo.build()

@@ -24,9 +24,9 @@ from evil import oracles
 from evil.checkpoint import checkpoint_file, fingerprint
 from evil.config import Config
 from evil.demos import env_params_to_dict, policy_act_fn, rollout, save_demos, train_expert
-from evil.envs import ENV_NAMES, EnvSpec, make_env_from_config
+from evil.envs import DYNAMICS, ENV_NAMES, EnvSpec, make_env_from_config
 from evil.envs import pointmass as pm
-from evil.evaluate import random_act_fn, summarize
+from evil.evaluate import demos_cross_entropy, random_act_fn, summarize
 from evil.io import save_csv, save_json, save_npz, save_params
 from evil.oracles import oracle_act_fn
 from evil.ppo import make_policy
@@ -40,8 +40,6 @@ from pipeline.common import (
     summary_row,
     write_stage_summary,
 )
-
-DYNAMICS = ("train", "test")
 
 
 def _returns_and_steps(spec, env_params, act_fn, key, episodes):
@@ -101,7 +99,7 @@ def expert_for_dynamics(env_name: str, cfg: Config, index: int) -> dict:
     seed = config_seed(cfg)
     data_dir, res_dir = DATA / "experts" / env_name, RESULTS / "experts" / env_name
     episodes = cfg.evaluation.episodes
-    env_params = {"train": spec.train_params, "test": spec.test_params}[dyn]
+    env_params = spec.params(dyn)
     key = jax.random.fold_in(jax.random.PRNGKey(seed), index)
     k_train, k_demo, k_held, k_eval = jax.random.split(key, 4)
     start = time.time()
@@ -148,8 +146,6 @@ def expert_for_dynamics(env_name: str, cfg: Config, index: int) -> dict:
     save_demos(data_dir / f"{dyn}_heldout", heldout, kind="heldout", **meta)
     for n in ecfg.demo_subsets:
         save_demos(data_dir / f"{dyn}_demos_n{n}", demos.subset(n), kind="demos", **meta)
-    from evil.evaluate import demos_cross_entropy
-
     heldout_ce = float(jax.jit(lambda a, d: demos_cross_entropy(policy, a, d))(agent, heldout))
     m = {
         "expert_return": float(expert_r.mean()),
@@ -207,7 +203,7 @@ def run(env_name: str, cfg: Config) -> None:
     by_dyn = dict(zip(DYNAMICS, results, strict=True))
     metrics = {"env": env_name, "seed": config_seed(cfg), **{d: r["metrics"] for d, r in by_dyn.items()}}
     demos_by_dyn = {d: r["demos"] for d, r in by_dyn.items()}
-    params_by_dyn = {"train": spec.train_params, "test": spec.test_params}
+    params_by_dyn = {d: spec.params(d) for d in DYNAMICS}
     save_npz(res_dir / "trajectories.npz", **trajectories_for_app(spec, demos_by_dyn, params_by_dyn))
     save_json(res_dir / "metrics.json", metrics)
     write_stage_summary(res_dir / "summary_rows.json", [row for r in results for row in r["rows"]])

@@ -11,7 +11,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from evil.envs import gridworld
+from evil.envs import DYNAMICS, gridworld
 
 DEFAULT_GOALS = ((0, 4), (4, 0))  # far corners, on opposite sides of the test wall
 
@@ -21,7 +21,8 @@ def reward_maps(spec, reward, params, goals=DEFAULT_GOALS) -> dict[str, np.ndarr
     g1, g2 = (jnp.asarray(g, jnp.int32) for g in goals)
     cells = jnp.stack(jnp.meshgrid(jnp.arange(size), jnp.arange(size), indexing="ij"), -1).reshape(-1, 2)
     out = {"goals": np.asarray(goals, np.int32)}
-    for dyn, params_env in (("train", spec.train_params), ("test", spec.test_params)):
+    for dyn in DYNAMICS:
+        params_env = spec.params(dyn)
         for stage, (goal1, goal2) in enumerate(((g1, g2), (None, g2))):
             obs = jax.vmap(lambda rc, p=params_env, a=goal1, b=goal2: gridworld.obs_from_positions(p, rc, a, b))(cells)
             action = jnp.zeros(len(cells), jnp.int32)

@@ -318,3 +318,10 @@ def test_registry_options_and_errors():
     assert make_env("pointmass", obstacle_radius=0.2).test_params.obstacle_radius == 0.2
     assert make_env("cartpole", test_gravity=5.0).test_params.gravity == 5.0
     assert make_env("reacher", test_torque_scale=3.0).test_params.torque_scale == 3.0
+
+
+def test_spec_params_by_dynamics_name():
+    spec = make_env("gridworld")
+    assert spec.params("train") is spec.train_params and spec.params("test") is spec.test_params
+    with pytest.raises(ValueError, match="unknown dynamics 'walls'"):
+        spec.params("walls")

@@ -9,6 +9,7 @@ from gymnax.environments import environment
 from evil.envs import cartpole, gridworld, pointmass, reacher
 
 ENV_NAMES = ("gridworld", "pointmass", "reacher", "cartpole")
+DYNAMICS = ("train", "test")  # every env has the dynamics demos come from and the ones a reward must transfer to
 
 # Default obstacle: centre (0.35, 0.35), between the arena centre and the default fixed goal (0.75, 0.75),
 # so a straight line from most starts in the lower-left half to that goal has to go around it.
@@ -24,6 +25,12 @@ class EnvSpec:
     discrete: bool
     obs_dim: int
     action_dim: int  # number of actions if discrete, action vector size if continuous
+
+    def params(self, dynamics: str):
+        """The EnvParams of `dynamics`, one of `DYNAMICS`."""
+        if dynamics not in DYNAMICS:
+            raise ValueError(f"unknown dynamics {dynamics!r}; expected one of {DYNAMICS}")
+        return self.train_params if dynamics == "train" else self.test_params
 
 
 def _options(name: str, given: dict[str, Any], defaults: dict[str, Any]) -> dict[str, Any]:
