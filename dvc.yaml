@@ -8,7 +8,10 @@ stages:
       deps:
         - pipeline/experts.py
         - pipeline/common.py
+        - evil/contract.py
         - evil/config.py
+        - evil/params.py
+        - evil/schema.py
         - evil/io.py
         - evil/checkpoint.py
         - evil/ppo.py
@@ -58,8 +61,13 @@ stages:
       cmd: python -m pipeline.online ${key}
       deps:
         - pipeline/online.py
+        - pipeline/methods.py
+        - pipeline/judge.py
         - pipeline/common.py
+        - evil/contract.py
         - evil/config.py
+        - evil/params.py
+        - evil/schema.py
         - evil/io.py
         - evil/checkpoint.py
         - pipeline/reward_maps.py
@@ -70,7 +78,7 @@ stages:
         - evil/evaluate.py
         - evil/transfer.py
         - evil/envs
-        - pipeline/baselines.py
+        - evil/runner.py
         - ${item.code}
         - ${item.budget}
         - evil/distill.py
@@ -115,10 +123,14 @@ stages:
       cmd: python -m pipeline.transfer ${key}
       deps:
         - pipeline/transfer.py
-        - pipeline/baselines.py
+        - pipeline/methods.py
+        - pipeline/judge.py
         - pipeline/online.py
         - pipeline/common.py
+        - evil/contract.py
         - evil/config.py
+        - evil/params.py
+        - evil/schema.py
         - evil/io.py
         - evil/checkpoint.py
         - pipeline/reward_maps.py
@@ -156,6 +168,7 @@ stages:
     deps:
       - pipeline/report.py
       - pipeline/claims.py
+      - evil/contract.py
       - results/experts/gridworld/summary_rows.json
       - results/experts/pointmass/summary_rows.json
       - results/experts/reacher/summary_rows.json

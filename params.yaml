@@ -1,5 +1,5 @@
 # EvIL — every knob of every stage. This file is the CPU default (`scale: cpu`); `profiles.<scale>` below
-# overlays other scales (`dvc exp run -S scale=smoke` / `-S scale=paper`). The schema lives in evil/config.py:
+# overlays other scales (`dvc exp run -S scale=smoke` / `-S scale=paper`). The schema is evil/config.py (read by evil/params.py):
 # an unknown key, a wrong type or an out-of-range value fails before any work, naming the key.
 
 scale: cpu            # cpu | smoke | paper
@@ -201,7 +201,7 @@ profiles:
       reacher: {num_updates: 5, demos: 4, heldout: 4, ppo: {num_envs: 8}}
       cartpole: {num_updates: 5, demos: 4, heldout: 4}
     evil:
-      # Two ES starts on gridworld, so the smoke run also goes through start selection (evil/es.py).
+      # Two ES starts on gridworld, so the smoke run also goes through start selection (evil/runner.py).
       gridworld: {population: 4, generations: 4, chunk: 2, inner: {start: 2, max: 4}, distill: {steps: 10}, eval_seeds: 1,
                   restarts: {count: 2, select_at: 2, window: 1, mirror: true}}
       reacher: {population: 4, generations: 4, chunk: 2, inner: {start: 2, max: 4}, distill: {steps: 10}, eval_seeds: 1}

@@ -50,13 +50,15 @@ import json
 import math
 import os
 import zipfile
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import streamlit as st
+
+from evil import contract
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 RESULTS_ENV_VAR = "EVIL_RESULTS"
@@ -65,14 +67,17 @@ REPRO_ALL = "dvc repro"
 REPRO_EXPERTS = "dvc repro experts"
 REPRO_ONLINE = "dvc repro online"
 
-SCHEMA = 1
-DYNAMICS = ("train", "test")
-# Display order; names outside these lists sort after them, alphabetically.
-STAGES = ("experts", "online", "transfer", "underspecified", "gravity", "offline", "ablate", "shaping")
-ENVS = ("gridworld", "reacher", "pointmass", "cartpole")
-METHODS = ("evil", "bc", "airl", "expert", "random")
+# The contract's names (`evil.contract`), in display order; names outside these lists sort after them.
+SCHEMA, DYNAMICS, STAGES, ENVS, METHODS, VERDICTS = (
+    contract.SCHEMA,
+    contract.DYNAMICS,
+    contract.STAGES,
+    contract.ENVS,
+    contract.METHODS,
+    contract.VERDICTS,
+)
 METHOD_TITLES = {"evil": "EvIL", "bc": "BC", "airl": "AIRL", "expert": "expert", "random": "random"}
-ONLINE_ENVS = ("gridworld", "reacher")
+ONLINE_ENVS = contract.ONLINE_ENVS
 ONLINE_METHODS = ("evil", "bc", "airl")
 REWARD_METHODS = ("evil", "airl")  # BC recovers no reward
 REFERENCE_METHODS = ("expert", "random")
@@ -83,13 +88,8 @@ ENV_TITLES = {
     "cartpole": "CartPole",
 }
 
-ROW_TEXT = ("stage", "env", "method", "variant", "dynamics")
-ROW_NUMBERS = ("normalized_return", "return", "cross_entropy", "env_steps", "wall_s")
-RECOVERY_TEXT = ("stage", "experiment", "param")
-RECOVERY_NUMBERS = ("truth", "estimate", "abs_error", "rel_error")
-GROUP_KEYS = ["stage", "env", "method", "variant", "dynamics"]
+GROUP_KEYS = list(contract.GROUP_KEYS)
 TABLE_METRICS = ("normalized_return", "return", "cross_entropy", "env_steps")
-VERDICTS = ("holds", "does not hold", "not run")
 CURVE_COLUMNS = ("update", "env_steps", "true_return")
 TRAINING_COLUMNS = ("seed", "step", "env_steps", "cross_entropy", "true_return")
 EVIL_DIAGNOSTICS = (
@@ -101,9 +101,6 @@ EVIL_DIAGNOSTICS = (
     "fitness_max",
     "l1_after",
 )
-
-# Cached loaders take (path, mtime_ns): a rewritten file has a new mtime, so it is re-read without a restart.
-_CACHE = {"max_entries": 128, "show_spinner": False}
 
 
 class ResultsProblem(Exception):
@@ -161,6 +158,26 @@ def _mtime_ns(path: Path, command: str) -> int:
         raise MissingResult(path, command) from None
 
 
+# Every loader is a parser `parse(file: Path, *args)` read through `_read`, which caches on (parser, path, mtime,
+# args): a rewritten file has a new mtime, so it is re-read without a restart. 128 entries per parser.
+_PARSERS: dict[str, Callable] = {}
+
+
+def _parser(parse: Callable) -> Callable:
+    _PARSERS[parse.__name__] = parse
+    return parse
+
+
+@st.cache_data(max_entries=128 * 8, show_spinner=False)
+def _cached(parser: str, path: str, mtime_ns: int, *args):
+    return _PARSERS[parser](Path(path), *args)
+
+
+def _read(parse: Callable, path: Path, command: str, *args):
+    """``parse(path, *args)``, cached; a missing file raises ``MissingResult`` naming ``command``."""
+    return _cached(parse.__name__, str(path), _mtime_ns(path, command), *args)
+
+
 def order_key(values: pd.Series, order: tuple[str, ...]) -> pd.Series:
     """Sort key putting known names in contract order, then the rest alphabetically."""
     rank = {name: i for i, name in enumerate(order)}
@@ -184,107 +201,39 @@ def _read_json(path: Path) -> object:
         raise MalformedResult(path, f"not valid JSON ({exc})") from None
 
 
-def _check_schema(path: Path, doc: object, list_key: str) -> list:
-    if not isinstance(doc, dict):
-        raise MalformedResult(path, f"expected a JSON object, found {type(doc).__name__}")
-    if doc.get("schema") != SCHEMA:
-        raise MalformedResult(path, f'expected "schema": {SCHEMA}, found {doc.get("schema")!r}')
-    items = doc.get(list_key)
-    if not isinstance(items, list):
-        raise MalformedResult(path, f'expected "{list_key}" to be a list, found {type(items).__name__}')
-    return items
+def _frame(records: list[dict], columns: dict) -> pd.DataFrame:
+    return pd.DataFrame.from_records(records) if records else pd.DataFrame(columns=list(columns))
 
 
-def _number(path: Path, where: str, value: object) -> float:
-    # null means "not measured" (e.g. cross-entropy of the random policy); inf would poison every mean.
-    if value is None:
-        return math.nan
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise MalformedResult(path, f"{where} should be a number or null, found {value!r}")
-    if math.isinf(value):
-        raise MalformedResult(path, f"{where} is {value}, expected a finite number")
-    return float(value)
-
-
-def _records(path: Path, items: list, name: str, text: tuple, numbers: tuple) -> pd.DataFrame:
-    records = []
-    for i, item in enumerate(items):
-        where = f"{name}[{i}]"
-        if not isinstance(item, dict):
-            raise MalformedResult(path, f"{where} should be an object, found {type(item).__name__}")
-        missing = [k for k in (*text, "seed", *numbers) if k not in item]
-        if missing:
-            raise MalformedResult(path, f"{where} lacks {', '.join(missing)}")
-        record = dict(item)
-        for key in text:
-            value = item[key]
-            if key == "variant" and value is None:
-                value = ""
-            if not isinstance(value, str):
-                raise MalformedResult(path, f"{where}.{key} should be a string, found {value!r}")
-            record[key] = value
-        if isinstance(item["seed"], bool) or not isinstance(item["seed"], int):
-            raise MalformedResult(path, f"{where}.seed should be an integer, found {item['seed']!r}")
-        for key in numbers:
-            record[key] = _number(path, f"{where}.{key}", item[key])
-        if name == "rows" and item["dynamics"] not in DYNAMICS:
-            raise MalformedResult(path, f"{where}.dynamics is {item['dynamics']!r}, expected 'train' or 'test'")
-        records.append(record)
-    return pd.DataFrame.from_records(records) if records else pd.DataFrame(columns=[*text, "seed", *numbers])
-
-
-@st.cache_data(**_CACHE)
-def _summary_cached(path: str, mtime_ns: int) -> tuple[pd.DataFrame, pd.DataFrame]:
-    file = Path(path)
-    doc = _read_json(file)
-    rows = _records(file, _check_schema(file, doc, "rows"), "rows", ROW_TEXT, ROW_NUMBERS)
-    recovery_items = doc.get("recovery", [])
-    if not isinstance(recovery_items, list):
-        raise MalformedResult(file, f'expected "recovery" to be a list, found {type(recovery_items).__name__}')
-    recovery = _records(file, recovery_items, "recovery", RECOVERY_TEXT, RECOVERY_NUMBERS)
-    return rows, recovery
+@_parser
+def _parse_summary(file: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
+    try:
+        rows, recovery = contract.read_summary(_read_json(file), file)
+    except contract.ContractError as exc:
+        raise MalformedResult(file, exc.reason) from None
+    return _frame(rows, contract.SUMMARY_COLUMNS), _frame(recovery, contract.RECOVERY_COLUMNS)
 
 
 def load_summary(root: Path | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
     """(rows, recovery) of ``summary.json`` as DataFrames."""
-    path = (root or results_dir()) / "summary.json"
-    return _summary_cached(str(path), _mtime_ns(path, REPRO_ALL))
+    return _read(_parse_summary, (root or results_dir()) / "summary.json", REPRO_ALL)
 
 
-@st.cache_data(**_CACHE)
-def _claims_cached(path: str, mtime_ns: int) -> list[dict]:
-    file = Path(path)
-    claims = []
-    for i, item in enumerate(_check_schema(file, _read_json(file), "claims")):
-        if not isinstance(item, dict):
-            raise MalformedResult(file, f"claims[{i}] should be an object, found {type(item).__name__}")
-        missing = [k for k in ("id", "text", "verdict", "evidence") if k not in item]
-        if missing:
-            raise MalformedResult(file, f"claims[{i}] lacks {', '.join(missing)}")
-        if item["verdict"] not in VERDICTS:
-            raise MalformedResult(
-                file, f"claims[{i}].verdict is {item['verdict']!r}, expected one of {', '.join(VERDICTS)}"
-            )
-        evidence = item["evidence"]
-        claims.append(
-            {
-                "id": str(item["id"]),
-                "text": str(item["text"]),
-                "verdict": item["verdict"],
-                "evidence": evidence if isinstance(evidence, str) else json.dumps(evidence),
-            }
-        )
-    return claims
+@_parser
+def _parse_claims(file: Path) -> list[dict]:
+    try:
+        claims = contract.read_claims(_read_json(file), file)
+    except contract.ContractError as exc:
+        raise MalformedResult(file, exc.reason) from None
+    return [{key: claim[key] for key in contract.CLAIM_KEYS} for claim in claims]
 
 
 def load_claims(root: Path | None = None) -> list[dict]:
-    path = (root or results_dir()) / "claims.json"
-    return _claims_cached(str(path), _mtime_ns(path, REPRO_ALL))
+    return _read(_parse_claims, (root or results_dir()) / "claims.json", REPRO_ALL)
 
 
-@st.cache_data(**_CACHE)
-def _metrics_cached(path: str, mtime_ns: int, env: str) -> pd.DataFrame:
-    file = Path(path)
+@_parser
+def _parse_expert_metrics(file: Path, env: str) -> pd.DataFrame:
     doc = _read_json(file)
     if not isinstance(doc, dict):
         raise MalformedResult(file, f"expected a JSON object, found {type(doc).__name__}")
@@ -303,8 +252,7 @@ def _metrics_cached(path: str, mtime_ns: int, env: str) -> pd.DataFrame:
 
 def load_expert_metrics(env: str, root: Path | None = None) -> pd.DataFrame:
     """One row per dynamics with every numeric key of ``experts/<env>/metrics.json``."""
-    path = experts_dir(root) / env / "metrics.json"
-    return _metrics_cached(str(path), _mtime_ns(path, REPRO_EXPERTS), env)
+    return _read(_parse_expert_metrics, experts_dir(root) / env / "metrics.json", REPRO_EXPERTS, env)
 
 
 # ----------------------------------------------------------------------------------------------------- CSV
@@ -336,9 +284,8 @@ def _numeric(file: Path, frame: pd.DataFrame, column: str, allow_nan: bool) -> p
     return values.astype(float)
 
 
-@st.cache_data(**_CACHE)
-def _curve_cached(path: str, mtime_ns: int) -> pd.DataFrame:
-    file = Path(path)
+@_parser
+def _parse_expert_curve(file: Path) -> pd.DataFrame:
     frame = _read_csv(file, CURVE_COLUMNS)
     for column in CURVE_COLUMNS:
         # An update in which no episode finished has no return to report (NaN); the counters are always set.
@@ -347,13 +294,11 @@ def _curve_cached(path: str, mtime_ns: int) -> pd.DataFrame:
 
 
 def load_expert_curve(env: str, dynamics: str, root: Path | None = None) -> pd.DataFrame:
-    path = experts_dir(root) / env / f"curve_{dynamics}.csv"
-    return _curve_cached(str(path), _mtime_ns(path, REPRO_EXPERTS))
+    return _read(_parse_expert_curve, experts_dir(root) / env / f"curve_{dynamics}.csv", REPRO_EXPERTS)
 
 
-@st.cache_data(**_CACHE)
-def _training_cached(path: str, mtime_ns: int) -> pd.DataFrame:
-    file = Path(path)
+@_parser
+def _parse_training_curves(file: Path) -> pd.DataFrame:
     frame = _read_csv(file, TRAINING_COLUMNS)
     for column in ("seed", "step"):
         values = _numeric(file, frame, column, allow_nan=False)
@@ -373,7 +318,7 @@ def _training_cached(path: str, mtime_ns: int) -> pd.DataFrame:
 def load_training_curves(env: str, method: str, root: Path | None = None) -> pd.DataFrame:
     """``online/<env>-<method>/curves.csv``: one row per (seed, step), sorted; see the module docstring."""
     path = online_dir(root) / f"{env}-{method}" / "curves.csv"
-    return _training_cached(str(path), _mtime_ns(path, repro_online(env, method)))
+    return _read(_parse_training_curves, path, repro_online(env, method))
 
 
 def curve_stats(frame: pd.DataFrame, metric: str, x: str = "step") -> pd.DataFrame:
@@ -415,9 +360,8 @@ def _array(file: Path, arrays: dict, key: str, kind: str, ndim: int, last: int |
     return array
 
 
-@st.cache_data(**_CACHE)
-def _gridworld_cached(path: str, mtime_ns: int) -> dict[str, dict[str, np.ndarray]]:
-    file = Path(path)
+@_parser
+def _parse_gridworld_demos(file: Path) -> dict[str, dict[str, np.ndarray]]:
     arrays = _npz(file)
     demos = {}
     for dyn in DYNAMICS:
@@ -438,13 +382,11 @@ def _gridworld_cached(path: str, mtime_ns: int) -> dict[str, dict[str, np.ndarra
 
 def load_gridworld_demos(root: Path | None = None) -> dict[str, dict[str, np.ndarray]]:
     """{"train"|"test": {"walls", "agent", "goals"}} from ``experts/gridworld/trajectories.npz``."""
-    path = experts_dir(root) / "gridworld" / "trajectories.npz"
-    return _gridworld_cached(str(path), _mtime_ns(path, REPRO_EXPERTS))
+    return _read(_parse_gridworld_demos, experts_dir(root) / "gridworld" / "trajectories.npz", REPRO_EXPERTS)
 
 
-@st.cache_data(**_CACHE)
-def _pointmass_cached(path: str, mtime_ns: int) -> dict[str, dict[str, np.ndarray]]:
-    file = Path(path)
+@_parser
+def _parse_pointmass_demos(file: Path) -> dict[str, dict[str, np.ndarray]]:
     arrays = _npz(file)
     demos = {}
     for dyn in DYNAMICS:
@@ -463,8 +405,7 @@ def _pointmass_cached(path: str, mtime_ns: int) -> dict[str, dict[str, np.ndarra
 
 def load_pointmass_demos(root: Path | None = None) -> dict[str, dict[str, np.ndarray]]:
     """{"train"|"test": {"xy", "goal", "obstacle"}} from ``experts/pointmass/trajectories.npz``."""
-    path = experts_dir(root) / "pointmass" / "trajectories.npz"
-    return _pointmass_cached(str(path), _mtime_ns(path, REPRO_EXPERTS))
+    return _read(_parse_pointmass_demos, experts_dir(root) / "pointmass" / "trajectories.npz", REPRO_EXPERTS)
 
 
 def reward_map_seeds(env: str, method: str, root: Path | None = None) -> list[int]:
@@ -489,9 +430,8 @@ def _float_map(file: Path, arrays: dict, key: str, shape: tuple[int, ...]) -> np
     return array
 
 
-@st.cache_data(**_CACHE)
-def _grid_rewards_cached(path: str, mtime_ns: int) -> dict[str, np.ndarray]:
-    file = Path(path)
+@_parser
+def _parse_gridworld_rewards(file: Path) -> dict[str, np.ndarray]:
     arrays = _npz(file)
     goals = _array(file, arrays, "goals", "i", 2, 2).astype(np.int64)
     walls = {dyn: _array(file, arrays, f"{dyn}_walls", "b", 2) for dyn in DYNAMICS}
@@ -511,12 +451,11 @@ def _grid_rewards_cached(path: str, mtime_ns: int) -> dict[str, np.ndarray]:
 def load_gridworld_rewards(method: str, seed: int, root: Path | None = None) -> dict[str, np.ndarray]:
     """``online/gridworld-<method>/reward_maps_seed<seed>.npz``: the arrays of the module docstring."""
     path = online_dir(root) / f"gridworld-{method}" / f"reward_maps_seed{seed}.npz"
-    return _grid_rewards_cached(str(path), _mtime_ns(path, repro_online("gridworld", method)))
+    return _read(_parse_gridworld_rewards, path, repro_online("gridworld", method))
 
 
-@st.cache_data(**_CACHE)
-def _reacher_rewards_cached(path: str, mtime_ns: int) -> dict[str, np.ndarray]:
-    file = Path(path)
+@_parser
+def _parse_reacher_rewards(file: Path) -> dict[str, np.ndarray]:
     arrays = _npz(file)
     x = _array(file, arrays, "x", "f", 1).astype(np.float64)
     y = _array(file, arrays, "y", "f", 1).astype(np.float64)
@@ -530,7 +469,7 @@ def _reacher_rewards_cached(path: str, mtime_ns: int) -> dict[str, np.ndarray]:
 def load_reacher_rewards(method: str, seed: int, root: Path | None = None) -> dict[str, np.ndarray]:
     """``online/reacher-<method>/reward_maps_seed<seed>.npz``: x, y, goal, learned, true."""
     path = online_dir(root) / f"reacher-{method}" / f"reward_maps_seed{seed}.npz"
-    return _reacher_rewards_cached(str(path), _mtime_ns(path, repro_online("reacher", method)))
+    return _read(_parse_reacher_rewards, path, repro_online("reacher", method))
 
 
 # ------------------------------------------------------------------------------------------------ Tables

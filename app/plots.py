@@ -26,6 +26,40 @@ def _layout(fig: go.Figure, title: str, height: int) -> go.Figure:
     return fig
 
 
+def _star(size: int, found: bool = False) -> dict:
+    """A goal's star marker: gold, or hollow white once found."""
+    return {
+        "symbol": "star-open" if found else "star",
+        "size": size,
+        "color": "white" if found else GOAL_COLOUR,
+        "line": {"width": 2 if found else 1, "color": "white" if found else "black"},
+    }
+
+
+def _points(x, y, name: str, marker: dict) -> go.Scatter:
+    return go.Scatter(x=x, y=y, mode="markers", name=name, marker=marker)
+
+
+def _path(x, y, name: str, line: dict, size: int, **extra) -> go.Scatter:
+    """An episode's path, its markers coloured from the first step (dark) to the last."""
+    marker = {"size": size, "color": np.arange(len(x)), "colorscale": PATH_COLOURSCALE}
+    return go.Scatter(x=x, y=y, mode="lines+markers", name=name, line=line, marker=marker, **extra)
+
+
+def _start(x, y, size: int) -> go.Scatter:
+    """The episode's first position, as a thick black ring."""
+    return _points(x, y, "start", {"symbol": "circle-open", "size": size, "color": "black", "line": {"width": 3}})
+
+
+def _grid_axes(fig: go.Figure, height: int, width: int, titles: tuple[str, str] | None = None) -> None:
+    """Square cells at integer (col, row), row 0 on top; `titles`: the x and y axis titles, if any.
+    constrain="domain": the equal-aspect constraint shrinks the drawing area instead of padding the range."""
+    grid = {"dtick": 1, "showgrid": False, "zeroline": False}
+    x_title, y_title = ({"title": t} for t in titles) if titles else ({}, {})
+    fig.update_xaxes(range=[-0.5, width - 0.5], **grid, **x_title, constrain="domain")
+    fig.update_yaxes(range=[height - 0.5, -0.5], **grid, **y_title, scaleanchor="x", scaleratio=1, constrain="domain")
+
+
 def episode_length(valid: np.ndarray) -> int:
     """Steps before the first invalid one (the arrays pad finished episodes with -1 or NaN)."""
     invalid = np.flatnonzero(~valid)
@@ -57,56 +91,14 @@ def gridworld_figure(walls: np.ndarray, agent: np.ndarray, goals: np.ndarray, ti
             hovertemplate="row %{y}, col %{x}<extra></extra>",
         )
     )
-    fig.add_trace(
-        go.Scatter(
-            x=goals[:, 1],
-            y=goals[:, 0],
-            mode="markers",
-            name="goal",
-            marker={
-                "symbol": "star",
-                "size": 26,
-                "color": GOAL_COLOUR,
-                "line": {"width": 1, "color": "black"},
-            },
-        )
-    )
+    fig.add_trace(_points(goals[:, 1], goals[:, 0], "goal", _star(26)))
     if steps:
-        fig.add_trace(
-            go.Scatter(
-                x=path[:, 1],
-                y=path[:, 0],
-                mode="lines+markers",
-                name="agent",
-                line={"color": "rgba(40, 40, 120, 0.5)", "width": 3},
-                marker={"size": 11, "color": np.arange(steps), "colorscale": PATH_COLOURSCALE},
-                customdata=np.arange(steps),
-                hovertemplate="step %{customdata}: row %{y}, col %{x}<extra></extra>",
-            )
-        )
-        fig.add_trace(
-            go.Scatter(
-                x=path[:1, 1],
-                y=path[:1, 0],
-                mode="markers",
-                name="start",
-                marker={"symbol": "circle-open", "size": 24, "color": "black", "line": {"width": 3}},
-            )
-        )
-    # constrain="domain": the equal-aspect constraint shrinks the drawing area instead of padding the range.
-    fig.update_xaxes(
-        range=[-0.5, width - 0.5], dtick=1, showgrid=False, zeroline=False, title="col", constrain="domain"
-    )
-    fig.update_yaxes(
-        range=[height - 0.5, -0.5],
-        dtick=1,
-        showgrid=False,
-        zeroline=False,
-        title="row",
-        scaleanchor="x",
-        scaleratio=1,
-        constrain="domain",
-    )
+        line = {"color": "rgba(40, 40, 120, 0.5)", "width": 3}
+        hover = "step %{customdata}: row %{y}, col %{x}<extra></extra>"
+        steps_taken = {"customdata": np.arange(steps), "hovertemplate": hover}
+        fig.add_trace(_path(path[:, 1], path[:, 0], "agent", line, 11, **steps_taken))
+        fig.add_trace(_start(path[:1, 1], path[:1, 0], 24))
+    _grid_axes(fig, height, width, ("col", "row"))
     return _layout(fig, title, 460)
 
 
@@ -130,39 +122,9 @@ def pointmass_figure(xy: np.ndarray, goals: np.ndarray, obstacle: np.ndarray, in
         )
     )
     path = xy[index][: episode_length(np.isfinite(xy[index]).all(axis=1))]
-    fig.add_trace(
-        go.Scatter(
-            x=path[:, 0],
-            y=path[:, 1],
-            mode="lines+markers",
-            name=f"demo {index}",
-            line={"color": "rgba(40, 40, 120, 0.6)", "width": 2},
-            marker={"size": 6, "color": np.arange(len(path)), "colorscale": PATH_COLOURSCALE},
-        )
-    )
-    fig.add_trace(
-        go.Scatter(
-            x=path[:1, 0],
-            y=path[:1, 1],
-            mode="markers",
-            name="start",
-            marker={"symbol": "circle-open", "size": 16, "color": "black", "line": {"width": 3}},
-        )
-    )
-    fig.add_trace(
-        go.Scatter(
-            x=goals[index : index + 1, 0],
-            y=goals[index : index + 1, 1],
-            mode="markers",
-            name="goal",
-            marker={
-                "symbol": "star",
-                "size": 22,
-                "color": GOAL_COLOUR,
-                "line": {"width": 1, "color": "black"},
-            },
-        )
-    )
+    fig.add_trace(_path(path[:, 0], path[:, 1], f"demo {index}", {"color": "rgba(40, 40, 120, 0.6)", "width": 2}, 6))
+    fig.add_trace(_start(path[:1, 0], path[:1, 1], 16))
+    fig.add_trace(_points(goals[index : index + 1, 0], goals[index : index + 1, 1], "goal", _star(22)))
     cx, cy, radius = (float(v) for v in obstacle)
     if radius > 0:
         # A filled polygon rather than a layout shape: it joins the legend and the axis autorange.
@@ -308,12 +270,7 @@ def _goal_marker(x, y, name: str, text: list[str], found: bool) -> go.Scatter:
         text=text,
         textposition="middle center",
         textfont={"color": "black", "size": 11},
-        marker={
-            "symbol": "star-open" if found else "star",
-            "size": 30,
-            "color": "white" if found else GOAL_COLOUR,
-            "line": {"width": 2 if found else 1, "color": "white" if found else "black"},
-        },
+        marker=_star(30, found),
         hoverinfo="skip",
     )
 
@@ -348,16 +305,7 @@ def reward_grid_figure(
     for i, (row, col) in enumerate(np.asarray(goals)):
         done = i < found
         fig.add_trace(_goal_marker([col], [row], f"goal {i + 1}" + (" (found)" if done else ""), [str(i + 1)], done))
-    fig.update_xaxes(range=[-0.5, width - 0.5], dtick=1, showgrid=False, zeroline=False, constrain="domain")
-    fig.update_yaxes(
-        range=[height - 0.5, -0.5],
-        dtick=1,
-        showgrid=False,
-        zeroline=False,
-        scaleanchor="x",
-        scaleratio=1,
-        constrain="domain",
-    )
+    _grid_axes(fig, height, width)
     fig.update_layout(showlegend=False, plot_bgcolor=FLOOR_COLOUR)
     return _layout(fig, title, 340)
 

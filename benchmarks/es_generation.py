@@ -15,11 +15,12 @@ import time
 
 import jax
 
-from evil.config import DistillConfig, EvilConfig, InnerLoopConfig, PPOSchema
+from evil.config import DistillConfig, EvilConfig, InnerLoopConfig
 from evil.demos import rollout
 from evil.envs import make_env
 from evil.es import make_evil
 from evil.evaluate import random_act_fn
+from evil.ppo import PPOConfig
 
 
 def main() -> None:
@@ -38,7 +39,7 @@ def main() -> None:
         population=args.population,
         inner=InnerLoopConfig(start=1, every=1, max=args.max_k),
         distill=DistillConfig(enabled=not args.no_distill),
-        ppo=PPOSchema(num_envs=8, num_steps=16, num_minibatches=2, update_epochs=2, lr=3e-3, hidden=32),
+        ppo=PPOConfig(num_envs=8, num_steps=16, num_minibatches=2, update_epochs=2, lr=3e-3, hidden=32),
     )
     ev = make_evil(cfg, spec, demos, diagnostics=not args.no_diagnostics)
     state = ev.init(jax.random.PRNGKey(1))

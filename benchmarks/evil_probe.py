@@ -5,7 +5,7 @@
     python benchmarks/evil_probe.py gridworld evil.gridworld.restarts.count=2 --seeds 0 1 2  # overrides before --seeds
 
 Trains EvIL (`evil.<env>` from params.yaml plus dotlist overrides) from `PRNGKey(seed)` exactly as stage
-`online@<env>-evil` does, then judges the final mean reward the pipeline's way (`pipeline.online.judge_reward`:
+`online@<env>-evil` does, then judges the final mean reward the pipeline's way (`pipeline.judge.judge_reward`:
 fresh PPO agents of `transfer.<env>`, `evaluation.episodes` episodes) on the train and on the test dynamics.
 Needs the demos of `dvc repro experts@<env>`. Prints one JSON line per seed: the ES mean's fitness every 5
 generations and at the end, the true reward's fitness at the last k, normalised returns and the test cross-entropy.
@@ -23,11 +23,12 @@ from pathlib import Path
 
 import jax
 
-from evil.config import load_config
 from evil.envs import DYNAMICS, make_env_from_config
-from evil.es import make_evil, selection_scores, train_evil
+from evil.es import make_evil
 from evil.io import save_reward
-from pipeline.online import demos_of, judge_reward
+from evil.params import load_config
+from evil.runner import selection_scores, train_evil
+from pipeline.judge import demos_of, judge_key, judge_reward
 
 
 def main() -> None:
@@ -51,10 +52,8 @@ def main() -> None:
         if args.save:
             save_reward(Path(args.save) / f"seed{seed}" / "reward", evil_.reward, params, env=args.env, seed=seed)
         judged = {}
-        for i, dyn in enumerate(DYNAMICS):
-            env_params = spec.params(dyn)
-            key = jax.random.PRNGKey(1000 * (i + 1) + seed)  # the online stage judges train with 1000 + seed
-            judged[dyn] = judge_reward(cfg, spec, env_params, dyn, evil_.reward, params, key)
+        for dyn in DYNAMICS:  # the keys of stages online (train) and transfer (test)
+            judged[dyn] = judge_reward(cfg, spec, spec.params(dyn), dyn, evil_.reward, params, judge_key(seed, dyn))
         fitness = hist["mean_fitness"]
         row = {
             "seed": seed,

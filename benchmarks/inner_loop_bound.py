@@ -28,10 +28,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from evil.config import load_config
 from evil.demos import load_demos
 from evil.envs import make_env_from_config
 from evil.fitness import bc_cross_entropy
+from evil.params import load_config
 from evil.ppo import init_agent, make_policy, make_train
 
 
@@ -48,7 +48,7 @@ def main() -> None:
     cfg = load_config(args.params, args.overrides)
     spec = make_env_from_config(cfg.envs, args.env)
     ecfg = getattr(cfg.evil, args.env)
-    ppo = ecfg.ppo.build()
+    ppo = ecfg.ppo
     demos = load_demos(f"data/experts/{args.env}/train_demos", env=args.env)
     data = dict(obs=jnp.asarray(demos.obs), actions=jnp.asarray(demos.actions), mask=jnp.asarray(demos.mask))
     policy = make_policy(ppo, spec.action_dim, spec.discrete)

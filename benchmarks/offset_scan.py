@@ -20,10 +20,10 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from evil.config import load_config
 from evil.demos import load_demos
 from evil.envs import make_env_from_config
 from evil.es import make_evil
+from evil.params import load_config
 
 
 def output_bias_path(reward_params) -> tuple:

@@ -68,8 +68,8 @@ from pathlib import Path
 import jax
 import jax.numpy as jnp
 
-from evil.config import load_config
 from evil.envs import ENV_NAMES, make_env_from_config
+from evil.params import load_config
 from evil.ppo import make_train
 
 MATMUL_N = 1024
@@ -182,7 +182,7 @@ def _timed(fn, *args) -> float:
 
 
 def bench_env(name: str, config, updates: int, repeats: int, warmup: int) -> dict:
-    cfg = getattr(config.experts, name).ppo.build()
+    cfg = getattr(config.experts, name).ppo
     spec = make_env_from_config(config.envs, name)
     key = jax.random.PRNGKey(0)
     env_steps = updates * cfg.num_envs * cfg.num_steps
@@ -287,7 +287,7 @@ def main(argv=None) -> int:
         print(f"#   {k}: {v}")
     print("# PPO config per env (params.yaml experts.<env>.ppo; true reward):")
     for name in envs:
-        c = getattr(config.experts, name).ppo.build()
+        c = getattr(config.experts, name).ppo
         print(f"#   {name}: {c}")
     print(flush=True)
 

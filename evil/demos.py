@@ -157,7 +157,7 @@ def train_expert(
     saved and a rerun resumes from it — with bit-identical results, since a chunked run performs the very
     same updates as one call.
     """
-    from evil.checkpoint import run_chunked
+    from evil.checkpoint import key_list, remove_checkpoint, run_chunked
     from evil.ppo import make_train
 
     train = jax.jit(make_train(ppo_cfg, env, None, max_updates=num_updates))
@@ -174,7 +174,12 @@ def train_expert(
         metrics = jax.tree.map(lambda old, new: jnp.where(fresh_rows, new, old), carry["metrics"], m)
         return {"state": state, "metrics": metrics, "done": state.update}
 
-    out = run_chunked(step, init, num_updates, chunk or num_updates, checkpoint, on_chunk=on_chunk, on_resume=on_resume)
+    meta = {"config": dataclasses.asdict(ppo_cfg), "key": key_list(key), "num_updates": num_updates}
+    out = run_chunked(
+        step, init, num_updates, chunk or num_updates, checkpoint, meta, on_chunk=on_chunk, on_resume=on_resume
+    )
+    if checkpoint is not None:
+        remove_checkpoint(checkpoint)  # the agent and metrics are returned: the run is done
     return out["state"].agent, jax.device_get(out["metrics"])
 
 

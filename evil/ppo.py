@@ -15,6 +15,7 @@ Bootstrapping follows gymnax 1.0: `terminated` cuts the return (value 0 after a 
 (the time limit) bootstraps from the value of the real final observation, not of the auto-reset one.
 """
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -25,30 +26,32 @@ import jax
 import jax.numpy as jnp
 import optax
 
-from evil.networks import ActorCritic
+from evil.networks import ACTIVATIONS, ActorCritic
+from evil.schema import at_least, one_of, positive, unit
 
 RewardFn = Callable[[Any, jax.Array, jax.Array, jax.Array], jax.Array]
 
 
 @dataclass(frozen=True)
 class PPOConfig:
-    """Static PPO settings. Shapes and counts are static; `lr` etc. are plain floats baked into the trace."""
+    """Static PPO settings. Shapes and counts are static; `lr` etc. are plain floats baked into the trace.
+    Defaults and ranges in one place (`evil.schema`); params.yaml's `ppo` sections are checked against them."""
 
-    num_envs: int = 16
-    num_steps: int = 32
-    num_minibatches: int = 4
-    update_epochs: int = 4
-    lr: float = 2.5e-4
+    num_envs: int = at_least(16, 1)
+    num_steps: int = at_least(32, 1)
+    num_minibatches: int = at_least(4, 1)
+    update_epochs: int = at_least(4, 1)
+    lr: float = positive(2.5e-4)
     anneal_lr: bool = False
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_eps: float = 0.2
-    ent_coef: float = 0.01
-    vf_coef: float = 0.5
-    max_grad_norm: float = 0.5
-    hidden: int = 64
-    layers: int = 2
-    activation: str = "tanh"
+    gamma: float = unit(0.99)
+    gae_lambda: float = unit(0.95)
+    clip_eps: float = positive(0.2)
+    ent_coef: float = at_least(0.01, 0.0)
+    vf_coef: float = at_least(0.5, 0.0)
+    max_grad_norm: float = positive(0.5)
+    hidden: int = at_least(64, 1)
+    layers: int = at_least(2, 1)
+    activation: str = one_of("tanh", ACTIVATIONS)
     normalize_obs: bool = False
     init_log_std: float = 0.0
 
@@ -141,184 +144,202 @@ def to_env_action(action: jax.Array, discrete: bool) -> jax.Array:
     return action if discrete else jnp.clip(action, -1.0, 1.0)
 
 
-def make_train(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, max_updates: int = 100):
-    """Build the pure train function (see module docstring). `env` is a gymnax Environment."""
-    if cfg.num_envs * cfg.num_steps % cfg.num_minibatches:
-        raise ValueError(
-            f"num_envs*num_steps={cfg.num_envs * cfg.num_steps} is not divisible by "
-            f"num_minibatches={cfg.num_minibatches}"
-        )
-    action_dim, discrete = env_action_info(env, env.default_params)
-    obs_dim = int(env.observation_space(env.default_params).shape[0])
-    network = make_network(cfg, action_dim, discrete)
-    minibatch_size = cfg.num_envs * cfg.num_steps // cfg.num_minibatches
+@flax.struct.dataclass
+class Transition:
+    """One environment step of every env (arrays `[num_envs, ...]`; a rollout stacks `num_steps` of them)."""
 
-    def make_optimizer(num_updates):
+    obs: jax.Array
+    action: jax.Array
+    log_prob: jax.Array
+    value: jax.Array
+    reward: jax.Array  # the reward PPO learns from (learned, or the env's own)
+    terminated: jax.Array  # a true terminal: the return is cut
+    done: jax.Array  # terminated or truncated (time limit): the env was reset
+    final_value: jax.Array  # value of the real final observation, bootstraps through truncation
+    done_true: jax.Array  # true-reward return of the episode that ended here, else 0
+    done_learned: jax.Array  # learned-reward return of the episode that ended here, else 0
+
+
+@flax.struct.dataclass
+class Batch:
+    """Flattened rollout samples, what the PPO loss takes: the data, the old policy's view, GAE's estimates."""
+
+    obs: jax.Array
+    action: jax.Array
+    log_prob: jax.Array
+    value: jax.Array
+    adv: jax.Array
+    target: jax.Array
+
+
+def gae(traj: Transition, last_value: jax.Array, gamma: float, gae_lambda: float) -> tuple[jax.Array, jax.Array]:
+    """(advantages, value targets) of a rollout `[T, num_envs]` by GAE. The next value is 0 after a termination,
+    V(final obs) after a truncation, else V(next obs) (`last_value` after the last step)."""
+    next_values = jnp.concatenate([traj.value[1:], last_value[None]], axis=0)
+    next_values = jnp.where(traj.done, traj.final_value, next_values)
+    next_values = jnp.where(traj.terminated, 0.0, next_values)
+    deltas = traj.reward + gamma * next_values - traj.value
+    not_done = 1.0 - traj.done.astype(jnp.float32)
+
+    def back(adv, x):
+        delta, nd = x
+        adv = delta + gamma * gae_lambda * nd * adv
+        return adv, adv
+
+    _, adv = jax.lax.scan(back, jnp.zeros_like(last_value), (deltas, not_done), reverse=True)
+    return adv, adv + traj.value
+
+
+def ppo_loss(cfg: PPOConfig, dist: distrax.Distribution, value: jax.Array, batch: Batch) -> tuple[jax.Array, jax.Array]:
+    """(loss, entropy) of policy `dist` and `value` on `batch`: clipped surrogate + clipped value loss - entropy."""
+    ratio = jnp.exp(dist.log_prob(batch.action) - batch.log_prob)
+    adv = (batch.adv - batch.adv.mean()) / (batch.adv.std() + 1e-8)
+    pg = -jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - cfg.clip_eps, 1 + cfg.clip_eps) * adv).mean()
+    v_clipped = batch.value + jnp.clip(value - batch.value, -cfg.clip_eps, cfg.clip_eps)
+    v_loss = 0.5 * jnp.maximum((value - batch.target) ** 2, (v_clipped - batch.target) ** 2).mean()
+    entropy = dist.entropy().mean()
+    return pg + cfg.vf_coef * v_loss - cfg.ent_coef * entropy, entropy
+
+
+@dataclass(frozen=True)
+class _Setup:
+    """The static pieces one `make_train` builds its program from."""
+
+    cfg: PPOConfig
+    env: Any
+    reward_fn: RewardFn | None
+    network: ActorCritic
+    discrete: bool
+    max_updates: int
+
+    def act(self, agent: Agent, obs: jax.Array):
+        """(policy distribution, value) of `agent` at raw observations."""
+        return self.network.apply(agent.params, agent.obs_stats.normalize(obs) if self.cfg.normalize_obs else obs)
+
+    def optimizer(self, num_updates) -> optax.GradientTransformation:
+        cfg, lr = self.cfg, self.cfg.lr
         if cfg.anneal_lr:
             total = num_updates * cfg.update_epochs * cfg.num_minibatches
-
-            def lr(count):
-                return cfg.lr * jnp.maximum(1.0 - count / total, 0.0)
-        else:
-            lr = cfg.lr
+            lr = lambda count: cfg.lr * jnp.maximum(1.0 - count / total, 0.0)
         return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(lr, eps=1e-5))
 
-    def norm(stats, obs):
-        return stats.normalize(obs) if cfg.normalize_obs else obs
+    def empty_metrics(self) -> dict:
+        nan = jnp.full(self.max_updates, jnp.nan)
+        zeros = jnp.zeros(self.max_updates, jnp.int32)
+        return dict(true_return=nan, learned_return=nan, mean_reward=nan, entropy=nan, episodes=zeros, env_steps=zeros)
 
-    def fresh_state(key, env_params, agent, tx):
-        key, k_init, k_reset = jax.random.split(key, 3)
-        agent = init_agent(cfg, k_init, obs_dim, action_dim, discrete) if agent is None else agent
-        obs, env_state = jax.vmap(env.reset, in_axes=(0, None))(jax.random.split(k_reset, cfg.num_envs), env_params)
-        return TrainState(
-            agent=agent,
-            opt_state=tx.init(agent.params),
-            env_state=env_state,
-            obs=obs,
-            ep_true=jnp.zeros(cfg.num_envs),
-            ep_learned=jnp.zeros(cfg.num_envs),
-            update=jnp.asarray(0, jnp.int32),
-            key=key,
-        )
 
-    def empty_metrics():
-        return dict(
-            true_return=jnp.full(max_updates, jnp.nan),
-            learned_return=jnp.full(max_updates, jnp.nan),
-            mean_reward=jnp.full(max_updates, jnp.nan),
-            entropy=jnp.full(max_updates, jnp.nan),
-            episodes=jnp.zeros(max_updates, jnp.int32),
-            env_steps=jnp.zeros(max_updates, jnp.int32),
-        )
+def _fresh_state(s: _Setup, key, env_params, agent: Agent | None, tx) -> TrainState:
+    """A new run: fresh envs and optimiser; a fresh agent unless one is given (a warm start)."""
+    cfg = s.cfg
+    key, k_init, k_reset = jax.random.split(key, 3)
+    if agent is None:
+        obs_dim = int(s.env.observation_space(s.env.default_params).shape[0])
+        agent = init_agent(cfg, k_init, obs_dim, s.network.action_dim, s.discrete)
+    obs, env_state = jax.vmap(s.env.reset, in_axes=(0, None))(jax.random.split(k_reset, cfg.num_envs), env_params)
+    zeros = jnp.zeros(cfg.num_envs)
+    return TrainState(agent, tx.init(agent.params), env_state, obs, zeros, zeros, jnp.asarray(0, jnp.int32), key)
+
+
+def _rollout_step(s: _Setup, reward_params, env_params, state: TrainState, _) -> tuple[TrainState, Transition]:
+    """One step of every env under the current policy; episode returns are tracked and reset on `done`."""
+    key, k_act, k_step = jax.random.split(state.key, 3)
+    dist, value = s.act(state.agent, state.obs)
+    action = dist.sample(seed=k_act)
+    log_prob = dist.log_prob(action)
+    obs2, env_state, true_r, term, trunc, info = jax.vmap(s.env.step, in_axes=(0, 0, 0, None))(
+        jax.random.split(k_step, s.cfg.num_envs), state.env_state, to_env_action(action, s.discrete), env_params
+    )
+    final_obs = info["final_observation"]
+    if s.reward_fn is None:
+        reward = true_r
+    else:
+        reward = jax.vmap(s.reward_fn, in_axes=(None, 0, 0, 0))(reward_params, state.obs, action, final_obs)
+    done = jnp.logical_or(term, trunc)
+    ep_true = state.ep_true + true_r
+    ep_learned = state.ep_learned + reward
+    # Value of the real final observation, used to bootstrap through time-limit truncation.
+    _, final_value = s.act(state.agent, final_obs)
+    done_returns = jnp.where(done, ep_true, 0.0), jnp.where(done, ep_learned, 0.0)
+    transition = Transition(state.obs, action, log_prob, value, reward, term, done, final_value, *done_returns)
+    reset = lambda x: jnp.where(done, 0.0, x)
+    state = state.replace(key=key, env_state=env_state, obs=obs2, ep_true=reset(ep_true), ep_learned=reset(ep_learned))
+    return state, transition
+
+
+def _minibatch_update(s: _Setup, tx, stats: RunningStats, carry, batch: Batch):
+    """One gradient step on one minibatch -> ((params, opt_state), entropy)."""
+    params, opt_state = carry
+    loss_fn = lambda params: ppo_loss(s.cfg, *s.act(Agent(params, stats), batch.obs), batch)
+    (_, entropy), grads = jax.value_and_grad(loss_fn, has_aux=True)(params)
+    updates, opt_state = tx.update(grads, opt_state, params)
+    return (optax.apply_updates(params, updates), opt_state), entropy
+
+
+def _update_epoch(s: _Setup, tx, stats: RunningStats, flat: Batch, carry, key):
+    """One pass over the rollout in shuffled minibatches -> ((params, opt_state), entropy per minibatch)."""
+    cfg = s.cfg
+    perm = jax.random.permutation(key, cfg.num_envs * cfg.num_steps)
+    size = cfg.num_envs * cfg.num_steps // cfg.num_minibatches
+    batches = jax.tree.map(lambda x: x[perm].reshape((cfg.num_minibatches, size) + x.shape[1:]), flat)
+    return jax.lax.scan(functools.partial(_minibatch_update, s, tx, stats), carry, batches)
+
+
+def _metrics_row(s: _Setup, traj: Transition, entropy, i) -> dict:
+    n_done = traj.done.sum()
+    per_episode = lambda total: jnp.where(n_done > 0, total.sum() / jnp.maximum(n_done, 1), jnp.nan)
+    return dict(
+        true_return=per_episode(traj.done_true),
+        learned_return=per_episode(traj.done_learned),
+        mean_reward=traj.reward.mean(),
+        entropy=entropy.mean(),
+        episodes=n_done,
+        env_steps=(i + 1) * s.cfg.steps_per_update,
+    )
+
+
+def _update(s: _Setup, tx, reward_params, env_params, i, carry):
+    """PPO update `i`: a rollout, GAE, `update_epochs` epochs of minibatch steps; its metrics go to row `i`."""
+    cfg = s.cfg
+    state, metrics = carry
+    rollout_step = functools.partial(_rollout_step, s, reward_params, env_params)
+    state, traj = jax.lax.scan(rollout_step, state, None, cfg.num_steps)
+    _, last_value = s.act(state.agent, state.obs)
+    adv, target = gae(traj, last_value, cfg.gamma, cfg.gae_lambda)
+    flat = Batch(traj.obs, traj.action, traj.log_prob, traj.value, adv, target)
+    flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), flat)
+    key, k_epochs = jax.random.split(state.key)
+    (params, opt_state), entropy = jax.lax.scan(
+        functools.partial(_update_epoch, s, tx, state.agent.obs_stats, flat),
+        (state.agent.params, state.opt_state),
+        jax.random.split(k_epochs, cfg.update_epochs),
+    )
+    # Statistics advance only after the update, so old and new log-probs use the same normalisation.
+    stats = state.agent.obs_stats.update(traj.obs) if cfg.normalize_obs else state.agent.obs_stats
+    state = state.replace(agent=Agent(params, stats), opt_state=opt_state, key=key, update=state.update + 1)
+    metrics = jax.tree.map(lambda buf, x: buf.at[i].set(x), metrics, _metrics_row(s, traj, entropy, i))
+    return state, metrics
+
+
+def make_train(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, max_updates: int = 100):
+    """Build the pure train function (see module docstring). `env` is a gymnax Environment."""
+    if (n := cfg.num_envs * cfg.num_steps) % cfg.num_minibatches:
+        raise ValueError(f"num_envs*num_steps={n} is not divisible by num_minibatches={cfg.num_minibatches}")
+    action_dim, discrete = env_action_info(env, env.default_params)
+    s = _Setup(cfg, env, reward_fn, make_network(cfg, action_dim, discrete), discrete, max_updates)
 
     def train(key, reward_params, env_params, num_updates, init: Agent | TrainState | None = None, horizon=None):
         """`init`: None (fresh agent), an `Agent` (warm start: fresh optimiser and envs), or a `TrainState`
         (exact continuation of a chunked run: updates `init.update .. num_updates-1`; `key` is then unused).
         `horizon`: the update count the learning-rate annealing runs over (default `num_updates`)."""
         num_updates = jnp.asarray(num_updates, jnp.int32)
-        tx = make_optimizer(num_updates if horizon is None else jnp.asarray(horizon, jnp.int32))
-        state = init if isinstance(init, TrainState) else fresh_state(key, env_params, init, tx)
-
-        def env_step(carry, _):
-            state = carry
-            key, k_act, k_step = jax.random.split(state.key, 3)
-            dist, value = network.apply(state.agent.params, norm(state.agent.obs_stats, state.obs))
-            action = dist.sample(seed=k_act)
-            log_prob = dist.log_prob(action)
-            obs2, env_state, true_r, term, trunc, info = jax.vmap(env.step, in_axes=(0, 0, 0, None))(
-                jax.random.split(k_step, cfg.num_envs), state.env_state, to_env_action(action, discrete), env_params
-            )
-            final_obs = info["final_observation"]
-            if reward_fn is None:
-                reward = true_r
-            else:
-                reward = jax.vmap(reward_fn, in_axes=(None, 0, 0, 0))(reward_params, state.obs, action, final_obs)
-            done = jnp.logical_or(term, trunc)
-            ep_true = state.ep_true + true_r
-            ep_learned = state.ep_learned + reward
-            # Value of the real final observation, used to bootstrap through time-limit truncation.
-            _, final_value = network.apply(state.agent.params, norm(state.agent.obs_stats, final_obs))
-            transition = dict(
-                obs=state.obs,
-                action=action,
-                log_prob=log_prob,
-                value=value,
-                reward=reward,
-                terminated=term,
-                done=done,
-                final_value=final_value,
-                done_true=jnp.where(done, ep_true, 0.0),
-                done_learned=jnp.where(done, ep_learned, 0.0),
-            )
-            state = state.replace(
-                key=key,
-                env_state=env_state,
-                obs=obs2,
-                ep_true=jnp.where(done, 0.0, ep_true),
-                ep_learned=jnp.where(done, 0.0, ep_learned),
-            )
-            return state, transition
-
-        def gae(traj, last_value):
-            # next value: 0 after termination, V(final obs) after truncation, V(next obs) otherwise.
-            next_values = jnp.concatenate([traj["value"][1:], last_value[None]], axis=0)
-            next_values = jnp.where(traj["done"], traj["final_value"], next_values)
-            next_values = jnp.where(traj["terminated"], 0.0, next_values)
-            deltas = traj["reward"] + cfg.gamma * next_values - traj["value"]
-            not_done = 1.0 - traj["done"].astype(jnp.float32)
-
-            def back(adv, x):
-                delta, nd = x
-                adv = delta + cfg.gamma * cfg.gae_lambda * nd * adv
-                return adv, adv
-
-            _, adv = jax.lax.scan(back, jnp.zeros_like(last_value), (deltas, not_done), reverse=True)
-            return adv, adv + traj["value"]
-
-        def loss_fn(params, stats, batch):
-            dist, value = network.apply(params, norm(stats, batch["obs"]))
-            log_prob = dist.log_prob(batch["action"])
-            ratio = jnp.exp(log_prob - batch["log_prob"])
-            adv = batch["adv"]
-            adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-            pg = -jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - cfg.clip_eps, 1 + cfg.clip_eps) * adv).mean()
-            v_clipped = batch["value"] + jnp.clip(value - batch["value"], -cfg.clip_eps, cfg.clip_eps)
-            v_loss = 0.5 * jnp.maximum((value - batch["target"]) ** 2, (v_clipped - batch["target"]) ** 2).mean()
-            entropy = dist.entropy().mean()
-            return pg + cfg.vf_coef * v_loss - cfg.ent_coef * entropy, entropy
-
-        def update_step(i, carry):
-            state, metrics = carry
-            state, traj = jax.lax.scan(env_step, state, None, cfg.num_steps)
-            _, last_value = network.apply(state.agent.params, norm(state.agent.obs_stats, state.obs))
-            adv, target = gae(traj, last_value)
-            flat = {k: traj[k] for k in ("obs", "action", "log_prob", "value")}
-            flat.update(adv=adv, target=target)
-            flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), flat)
-
-            def epoch(carry, key):
-                params, opt_state = carry
-                perm = jax.random.permutation(key, cfg.num_envs * cfg.num_steps)
-                batches = jax.tree.map(
-                    lambda x: x[perm].reshape((cfg.num_minibatches, minibatch_size) + x.shape[1:]), flat
-                )
-
-                def minibatch(carry, batch):
-                    params, opt_state = carry
-                    (_, entropy), grads = jax.value_and_grad(loss_fn, has_aux=True)(
-                        params, state.agent.obs_stats, batch
-                    )
-                    updates, opt_state = tx.update(grads, opt_state, params)
-                    return (optax.apply_updates(params, updates), opt_state), entropy
-
-                return jax.lax.scan(minibatch, (params, opt_state), batches)
-
-            key, k_epochs = jax.random.split(state.key)
-            (params, opt_state), entropy = jax.lax.scan(
-                epoch, (state.agent.params, state.opt_state), jax.random.split(k_epochs, cfg.update_epochs)
-            )
-            # Statistics advance only after the update, so old and new log-probs use the same normalisation.
-            stats = state.agent.obs_stats.update(traj["obs"]) if cfg.normalize_obs else state.agent.obs_stats
-            state = state.replace(agent=Agent(params, stats), opt_state=opt_state, key=key, update=state.update + 1)
-            n_done = traj["done"].sum()
-            safe = jnp.maximum(n_done, 1)
-            row = dict(
-                true_return=jnp.where(n_done > 0, traj["done_true"].sum() / safe, jnp.nan),
-                learned_return=jnp.where(n_done > 0, traj["done_learned"].sum() / safe, jnp.nan),
-                mean_reward=traj["reward"].mean(),
-                entropy=entropy.mean(),
-                episodes=n_done,
-                env_steps=(i + 1) * cfg.steps_per_update,
-            )
-            metrics = jax.tree.map(lambda buf, x: buf.at[i].set(x), metrics, row)
-            return state, metrics
-
-        metrics = empty_metrics()
+        tx = s.optimizer(num_updates if horizon is None else jnp.asarray(horizon, jnp.int32))
+        state = init if isinstance(init, TrainState) else _fresh_state(s, key, env_params, init, tx)
         last = jnp.minimum(num_updates, max_updates)
-        state, metrics = jax.lax.fori_loop(state.update, last, update_step, (state, metrics))
-        return state, metrics
+        update = functools.partial(_update, s, tx, reward_params, env_params)
+        return jax.lax.fori_loop(state.update, last, update, (state, s.empty_metrics()))
 
     # For chunked host loops: the starting state and the empty metrics, without tracing a whole training.
-    train.init_state = lambda key, env_params, agent=None: fresh_state(key, env_params, agent, make_optimizer(1))
-    train.empty_metrics = empty_metrics
+    train.init_state = lambda key, env_params, agent=None: _fresh_state(s, key, env_params, agent, s.optimizer(1))
+    train.empty_metrics = s.empty_metrics
     return train

@@ -105,9 +105,9 @@ def parse_env_overrides(spec, base_params, pairs: list[str]):
 
 
 def main(argv: list[str] | None = None) -> None:
-    from evil.config import ConfigError, load_config
     from evil.envs import DYNAMICS, make_env_from_config
     from evil.io import FileFormatError, load_json, load_reward
+    from evil.params import ConfigError, load_config
 
     ap = argparse.ArgumentParser(prog="python -m evil.transfer", description=__doc__.split("\n\n")[0])
     ap.add_argument(
@@ -147,7 +147,7 @@ def main(argv: list[str] | None = None) -> None:
     base = spec.params(args.dynamics)
     env_params = parse_env_overrides(spec, base, args.overrides)
     tcfg = getattr(cfg.transfer, args.env)
-    ppo_cfg = tcfg.ppo.build()
+    ppo_cfg = tcfg.ppo
     updates = args.updates or tcfg.num_updates
     key = jax.random.PRNGKey(args.seed)
     k_train, k_eval, k_rand = jax.random.split(key, 3)

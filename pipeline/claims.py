@@ -13,9 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from evil.contract import FAILS, HOLDS, NOT_RUN
 from evil.io import FileFormatError, load_json
-
-HOLDS, FAILS, NOT_RUN = "holds", "does not hold", "not run"
 
 
 @dataclass

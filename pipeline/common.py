@@ -11,25 +11,13 @@ from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from evil.config import Config, ConfigError, load_config
+from evil.config import Config
+from evil.contract import summary_doc, summary_row
 from evil.io import FileFormatError, save_json
+from evil.params import ConfigError, load_config
 
 DATA = Path("data")
 RESULTS = Path("results")
-
-SUMMARY_KEYS = (
-    "stage",
-    "env",
-    "method",
-    "variant",
-    "seed",
-    "dynamics",
-    "normalized_return",
-    "return",
-    "cross_entropy",
-    "env_steps",
-    "wall_s",
-)
 
 
 def parse_args(stage: str, targets: Iterable[str], argv: list[str] | None = None):
@@ -58,13 +46,6 @@ def run_main(fn, stage: str, targets: Iterable[str], argv: list[str] | None = No
         raise SystemExit(2) from exc
 
 
-def summary_row(**values) -> dict:
-    missing = [k for k in SUMMARY_KEYS if k not in values]
-    if missing:
-        raise ValueError(f"summary row is missing keys {missing}")
-    return values
-
-
 def judged_row(stage: str, env: str, method: str, seed: int, dynamics: str, judged: dict, env_steps, wall_s) -> dict:
     """A summary row from a judgement (`return`, `normalized_return`, `cross_entropy`) of one method and seed."""
     return summary_row(
@@ -84,7 +65,7 @@ def judged_row(stage: str, env: str, method: str, seed: int, dynamics: str, judg
 
 def write_stage_summary(path: Path, rows: list[dict], recovery: list[dict] | None = None) -> None:
     """Each stage writes its own rows; the `report` stage merges them into results/summary.json."""
-    save_json(path, {"schema": 1, "rows": rows, "recovery": recovery or []})
+    save_json(path, summary_doc(rows, recovery))
 
 
 class Progress:

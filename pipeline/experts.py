@@ -94,7 +94,7 @@ def expert_for_dynamics(env_name: str, cfg: Config, index: int) -> dict:
     dyn = DYNAMICS[index]
     ecfg = getattr(cfg.experts, env_name)
     spec = make_env_from_config(cfg.envs, env_name)
-    ppo_cfg = ecfg.ppo.build()
+    ppo_cfg = ecfg.ppo
     policy = make_policy(ppo_cfg, spec.action_dim, spec.discrete)
     seed = config_seed(cfg)
     data_dir, res_dir = DATA / "experts" / env_name, RESULTS / "experts" / env_name

@@ -12,28 +12,22 @@ from pathlib import Path
 
 import numpy as np
 
+from evil.contract import GROUP_KEYS, METRIC_KEYS, ContractError, claims_doc, read_claims, read_summary, summary_doc
 from evil.io import FileFormatError, load_json, save_json
 from pipeline.claims import Evidence, judge_all, mean_se
-from pipeline.common import RESULTS, SUMMARY_KEYS
+from pipeline.common import RESULTS
 
 
 def collect(results: Path) -> tuple[list[dict], list[dict]]:
     rows, recovery = [], []
     for path in sorted(results.glob("*/*/summary_rows.json")):
-        part = load_json(path)
-        if not isinstance(part, dict) or part.get("schema") != 1 or not isinstance(part.get("rows"), list):
-            raise FileFormatError(f"{path}: expected {{'schema': 1, 'rows': [...]}}")
-        for row in part["rows"]:
-            missing = [k for k in SUMMARY_KEYS if k not in row]
-            if missing:
-                raise FileFormatError(f"{path}: a row is missing keys {missing}")
-        rows.extend(part["rows"])
-        recovery.extend(part.get("recovery", []))
+        try:
+            part_rows, part_recovery = read_summary(load_json(path), path, reading=False)  # checked, as written
+        except ContractError as exc:
+            raise FileFormatError(str(exc)) from None
+        rows.extend(part_rows)
+        recovery.extend(part_recovery)
     return rows, recovery
-
-
-GROUP = ("stage", "env", "method", "variant", "dynamics")
-METRICS = ("normalized_return", "return", "cross_entropy", "env_steps", "wall_s")
 
 
 def aggregate(rows: list[dict]) -> list[dict]:
@@ -41,11 +35,11 @@ def aggregate(rows: list[dict]) -> list[dict]:
     contract for readers that want the aggregate without recomputing it."""
     groups: dict[tuple, list[dict]] = {}
     for r in rows:
-        groups.setdefault(tuple(r.get(k) for k in GROUP), []).append(r)
+        groups.setdefault(tuple(r.get(k) for k in GROUP_KEYS), []).append(r)
     out = []
     for key, members in groups.items():
-        agg = dict(zip(GROUP, key, strict=True), seeds=sorted({m["seed"] for m in members}))
-        for metric in METRICS:
+        agg = dict(zip(GROUP_KEYS, key, strict=True), seeds=sorted({m["seed"] for m in members}))
+        for metric in METRIC_KEYS:
             vals = np.array([np.nan if m.get(metric) is None else m[metric] for m in members], dtype=float)
             agg[metric], agg[f"{metric}_se"] = mean_se(vals)
         out.append(agg)
@@ -54,11 +48,10 @@ def aggregate(rows: list[dict]) -> list[dict]:
 
 def run(results: Path = RESULTS) -> dict:
     rows, recovery = collect(results)
-    save_json(
-        results / "summary.json", {"schema": 1, "rows": rows, "recovery": recovery, "aggregates": aggregate(rows)}
-    )
+    save_json(results / "summary.json", summary_doc(rows, recovery, aggregates=aggregate(rows)))
     claims = judge_all(Evidence(rows, results))
-    save_json(results / "claims.json", {"schema": 1, "claims": claims})
+    read_claims(claims_doc(claims), results / "claims.json", reading=False)  # a judge's verdict is one of VERDICTS
+    save_json(results / "claims.json", claims_doc(claims))
     for c in claims:
         print(f"[{c['verdict']}] {c['id']}: {c['evidence']}")
     return {"rows": rows, "claims": claims}

@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import functools
 
-import jax
-
 from evil.config import Config
 from evil.envs import make_env_from_config
-from evil.io import load_json, load_reward, save_json
+from evil.io import load_json, save_json
 from pipeline.common import DATA, RESULTS, judged_row, map_seeds, run_main, write_stage_summary
-from pipeline.online import TARGETS, judge_reward
+from pipeline.judge import judge_key
+from pipeline.methods import METHODS
+from pipeline.online import TARGETS
 
 
 def transfer_seed(target: str, cfg: Config, seed: int) -> dict:
@@ -24,14 +24,7 @@ def transfer_seed(target: str, cfg: Config, seed: int) -> dict:
     env, method = target.split("-")
     spec = make_env_from_config(cfg.envs, env)
     seed_dir = DATA / "online" / target / f"seed{seed}"
-    key = jax.random.PRNGKey(2000 + seed)
-    if method == "bc":
-        from pipeline.baselines import judge_bc_policy
-
-        judged = judge_bc_policy(cfg, spec, spec.test_params, "test", seed_dir, key)
-    else:
-        reward, params, _ = load_reward(seed_dir / "reward")
-        judged = judge_reward(cfg, spec, spec.test_params, "test", reward, params, key)
+    judged = METHODS[method].judge_saved(cfg, spec, spec.test_params, "test", seed_dir, judge_key(seed, "test"))
     print(
         f"transfer@{target} seed {seed}: normalised return {judged['normalized_return']:.3f}, "
         f"CE {judged['cross_entropy']:.3f}"

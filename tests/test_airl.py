@@ -17,17 +17,7 @@ from evil.ppo import PPOConfig, make_policy, make_train
 PPO = PPOConfig(num_envs=16, num_steps=32, lr=3e-3)
 
 
-def gridworld_oracle_demos(spec, key, n):
-    params = spec.train_params
-    dist = jax.jit(oracles.bfs_distances)(params.walls)  # eager BFS dispatches op by op: ~10x slower
-
-    def act(k, obs, state):
-        return oracles.gridworld_oracle_action(state, params, k, dist)
-
-    return jax.jit(lambda k: rollout(spec.env, params, act, k, n))(key)
-
-
-def test_airl_improves_gridworld_generator_and_g_orders_progress():
+def test_airl_improves_gridworld_generator_and_g_orders_progress(gridworld_oracle_demos):
     """At ~180k env steps (default AIRLConfig) the generator goes from random (~0.6 of 2 goals) to ~1.4.
 
     What g can be asked to get right at this budget: Gridworld pays 1 on entering the next goal, and the goal's

@@ -14,22 +14,12 @@ from evil.evaluate import demos_cross_entropy, episode_returns, evaluate_policy,
 from evil.ppo import PPOConfig, init_agent, make_policy
 
 
-def gridworld_oracle_demos(spec, key, n):
-    params = spec.train_params
-    dist = jax.jit(oracles.bfs_distances)(params.walls)  # eager BFS dispatches op by op: ~10x slower
-
-    def act(k, obs, state):
-        return oracles.gridworld_oracle_action(state, params, k, dist)
-
-    return jax.jit(lambda k: rollout(spec.env, params, act, k, n))(key)
-
-
 def take(demos, start, stop):
     return jax.tree.map(lambda x: x[start:stop], demos)
 
 
 @pytest.fixture(scope="module")
-def grid():
+def grid(gridworld_oracle_demos):
     # One rollout compile for the whole module: 600 oracle trajectories, sliced by each test.
     spec = make_env("gridworld")
     return spec, gridworld_oracle_demos(spec, jax.random.PRNGKey(0), 600)
@@ -44,8 +34,8 @@ def test_bc_clones_gridworld_oracle(grid):
     spec, all_demos = grid
     demos, held_out = take(all_demos, 0, 400), take(all_demos, 400, 600)
     ppo_cfg = PPOConfig()
-    cfg = BCConfig.from_ppo(ppo_cfg, epochs=60, patience=10, batch_size=128)
-    agent, m = jax.jit(make_bc(cfg, spec))(jax.random.PRNGKey(2), demos)
+    cfg = BCConfig(epochs=60, patience=10, batch_size=128)
+    agent, m = jax.jit(make_bc(cfg, ppo_cfg, spec))(jax.random.PRNGKey(2), demos)
     assert m["train_loss"].shape == m["val_loss"].shape == (cfg.epochs,)
     # Evaluated by the PPO policy code: BC agents are ordinary PPO agents.
     policy = make_policy(ppo_cfg, spec.action_dim, spec.discrete)
@@ -60,9 +50,9 @@ def test_early_stopping_keeps_best_validation_params(grid):
     spec, all_demos = grid
     train, val = take(all_demos, 0, 8), take(all_demos, 8, 12)
     # A tiny train set and a large step size overfit fast, so validation loss turns up and patience runs out.
-    cfg = BCConfig(lr=3e-3, epochs=300, patience=15, batch_size=32, weight_decay=1e-4, hidden=32)
+    cfg, ppo_cfg = BCConfig(lr=3e-3, epochs=300, patience=15, batch_size=32, weight_decay=1e-4), PPOConfig(hidden=32)
     key = jax.random.PRNGKey(2)
-    agent, m = jax.jit(make_bc(cfg, spec))(key, train, val)
+    agent, m = jax.jit(make_bc(cfg, ppo_cfg, spec))(key, train, val)
     val_loss, train_loss = np.asarray(m["val_loss"]), np.asarray(m["train_loss"])
     run, best = int(m["epochs_run"]), int(m["best_epoch"])
     assert run < cfg.epochs and best == run - cfg.patience - 1, (run, best)
@@ -70,13 +60,13 @@ def test_early_stopping_keeps_best_validation_params(grid):
     assert val_loss[run - 1] > val_loss[best]  # it really got worse before stopping
     assert train_loss[run - 1] < train_loss[best]  # ... while the train loss kept falling: overfitting
     # The returned parameters are the arg-min epoch's, not the last epoch's.
-    policy = make_policy(cfg.ppo_config(), spec.action_dim, spec.discrete)
+    policy = make_policy(ppo_cfg, spec.action_dim, spec.discrete)
     ce = float(demos_cross_entropy(policy, agent, val))
     np.testing.assert_allclose(ce, np.nanmin(val_loss), rtol=1e-5)
     np.testing.assert_allclose(ce, float(m["best_val_loss"]), rtol=1e-5)
     # Weight decay touches the actor only: BC never trains the critic, so it stays at its initialisation.
     _, k_init, _ = jax.random.split(key, 3)
-    init = init_agent(cfg.ppo_config(), k_init, spec.obs_dim, spec.action_dim, spec.discrete)
+    init = init_agent(ppo_cfg, k_init, spec.obs_dim, spec.action_dim, spec.discrete)
     for a, b in zip(
         jax.tree.leaves(agent.params["params"]["critic"]), jax.tree.leaves(init.params["params"]["critic"]), strict=True
     ):
@@ -91,13 +81,13 @@ def test_bc_gaussian_nll_clones_pointmass_controller():
         return oracles.pointmass_oracle_action(state, params)
 
     demos = jax.jit(lambda k: rollout(spec.env, params, oracle, k, 64))(jax.random.PRNGKey(0))
-    cfg = BCConfig(lr=3e-3, epochs=40, patience=10, batch_size=128)
-    agent, m = jax.jit(make_bc(cfg, spec))(jax.random.PRNGKey(1), demos)
+    cfg, ppo_cfg = BCConfig(lr=3e-3, epochs=40, patience=10, batch_size=128), PPOConfig()
+    agent, m = jax.jit(make_bc(cfg, ppo_cfg, spec))(jax.random.PRNGKey(1), demos)
     val_loss = np.asarray(m["val_loss"])
     # The NLL of a deterministic controller keeps falling as the learned std shrinks.
     assert val_loss[int(m["best_epoch"])] < val_loss[0] - 2.0, val_loss
-    assert np.all(np.asarray(agent.params["params"]["log_std"]) < cfg.init_log_std - 0.5)
-    policy = make_policy(cfg.ppo_config(), spec.action_dim, spec.discrete)
+    assert np.all(np.asarray(agent.params["params"]["log_std"]) < ppo_cfg.init_log_std - 0.5)
+    policy = make_policy(ppo_cfg, spec.action_dim, spec.discrete)
     out = evaluate_policy(policy, agent, spec.env, params, jax.random.PRNGKey(2), 300)
     rand = random_return(spec, jax.random.PRNGKey(2), 300)
     assert out["return"]["mean"] > rand + 1.0, (out, rand)

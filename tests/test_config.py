@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from evil.config import ConfigError, load_config
+from evil.params import ConfigError, load_config
 
 REPO = Path(__file__).resolve().parent.parent
 

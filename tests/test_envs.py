@@ -325,3 +325,10 @@ def test_spec_params_by_dynamics_name():
     assert spec.params("train") is spec.train_params and spec.params("test") is spec.test_params
     with pytest.raises(ValueError, match="unknown dynamics 'walls'"):
         spec.params("walls")
+
+
+def test_every_env_of_the_registry_is_a_name_of_the_results_contract():
+    from evil import contract
+    from evil.envs import ENV_NAMES
+
+    assert sorted(ENV_NAMES) == sorted(contract.ENVS)

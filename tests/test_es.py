@@ -15,11 +15,13 @@ import pytest
 from flax import struct
 from gymnax.environments import environment, spaces
 
-from evil.config import DistillConfig, EvilConfig, InnerLoopConfig, PPOSchema, RestartConfig, RewardNetConfig
+from evil.config import DistillConfig, EvilConfig, InnerLoopConfig, RestartConfig, RewardNetConfig
 from evil.demos import rollout
 from evil.envs import EnvSpec
-from evil.es import STRATEGIES, make_evil, make_strategy, selection_scores, start_plan, train_evil
+from evil.es import STRATEGIES, flatten_genome, make_evil, make_strategy
+from evil.ppo import PPOConfig
 from evil.rewards import make_learned_reward
+from evil.runner import selection_scores, start_plan, train_evil
 
 CONTEXTS, ACTIONS = 3, 3
 
@@ -78,7 +80,7 @@ def cfg(**overrides) -> EvilConfig:
         inner=InnerLoopConfig(fixed=2, max=4),
         distill=DistillConfig(enabled=True, steps=20, lr=1e-3, l1=1e-4),
         reward=RewardNetConfig(hidden=8, layers=1),
-        ppo=PPOSchema(
+        ppo=PPOConfig(
             num_envs=32, num_steps=2, num_minibatches=2, update_epochs=2, lr=0.05, hidden=16, layers=1, ent_coef=0.0
         ),
     )
@@ -185,7 +187,7 @@ def test_members_share_the_training_key_and_pi0(growing):
     evil = growing
     state = evil.init(jax.random.PRNGKey(3))
     population, _ = evil.strategy.ask(jax.random.PRNGKey(4), state.es_state, evil.es_params)
-    flat = jax.vmap(evil.strategy._ravel_solution)(population)
+    flat = jax.vmap(flatten_genome)(population)
     half = evil.cfg.population // 2
     # Antithetic: member i and i + P/2 are mean ± σz.
     mirrored = np.asarray(flat[:half] + flat[half:])
@@ -250,6 +252,19 @@ def test_same_seed_same_metrics_and_resume_is_bit_identical(bandit, learner, tmp
         train_evil(other_cfg, spec, demos, key, gens, checkpoint=ckpt)
     with pytest.raises(ValueError, match="another config"):
         train_evil(other_cfg, spec, demos, key, gens, evil=evil)
+
+
+def test_a_damaged_checkpoint_is_discarded_and_the_run_starts_afresh(bandit, learner, tmp_path, capsys):
+    spec, demos = bandit
+    evil, c = learner
+    key, gens = jax.random.PRNGKey(9), 10
+    _, full = train_evil(c, spec, demos, key, gens, evil=evil)
+    ckpt = tmp_path / "evil.msgpack"
+    ckpt.write_bytes(b"\x93torn")
+    _, again = train_evil(c, spec, demos, key, gens, checkpoint=ckpt, evil=evil)
+    assert f"discarding the damaged checkpoint {ckpt}" in capsys.readouterr().err
+    for name in full:
+        np.testing.assert_array_equal(again[name], full[name], err_msg=name)
 
 
 def test_restarts_keep_the_start_with_the_best_fitness_and_count_every_start(bandit, learner, tmp_path):
@@ -357,7 +372,7 @@ def test_strategies_by_name_minimise_a_quadratic(name):
     target = jnp.arange(6.0) / 6
 
     def loss(x):
-        return jnp.sum((es._ravel_solution(x) - target) ** 2)
+        return jnp.sum((flatten_genome(x) - target) ** 2)
 
     @jax.jit
     def run(key):

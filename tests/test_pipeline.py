@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from evil.config import load_config
+from evil.params import load_config
 
 # pytest-timeout counts the module fixture (six stages) against the first test that uses it.
 pytestmark = pytest.mark.timeout(1800)

@@ -38,39 +38,40 @@ def episode_picker(label: str, episodes: int, key: str) -> int:
     return int(st.number_input(label, min_value=0, max_value=episodes - 1, value=0, step=1, key=f"{key}-of-{episodes}"))
 
 
-def gridworld_section() -> None:
+def gridworld_episode(demo: dict, i: int, title: str):
+    return plots.gridworld_figure(demo["walls"], demo["agent"][i], demo["goals"][i], title)
+
+
+def pointmass_episode(demo: dict, i: int, title: str):
+    return plots.pointmass_figure(demo["xy"], demo["goal"], demo["obstacle"], i, title)
+
+
+# env -> (loader, the array whose first axis counts episodes, widget key prefix, what differs between the
+# dynamics, figure of one episode)
+DEMOS = {
+    "gridworld": (data.load_gridworld_demos, "agent", "grid", "layout", gridworld_episode),
+    "pointmass": (data.load_pointmass_demos, "xy", "pm", "dynamics", pointmass_episode),
+}
+
+
+def demos_section(env: str) -> None:
+    load, episodes, prefix, differs, figure = DEMOS[env]
     with data.show_problems():
-        demos = data.load_gridworld_demos()
+        demos = load()
         for column, dynamics in zip(st.columns(2), data.DYNAMICS, strict=True):
             demo = demos[dynamics]
             with column:
-                n = len(demo["agent"])
-                i = episode_picker(f"{dynamics} trajectory (of {n})", n, f"grid-{dynamics}")
-                title = f"{dynamics} layout, trajectory {i}"
-                fig = plots.gridworld_figure(demo["walls"], demo["agent"][i], demo["goals"][i], title)
-                st.plotly_chart(fig, width="stretch", key=f"grid-fig-{dynamics}")
+                n = len(demo[episodes])
+                i = episode_picker(f"{dynamics} trajectory (of {n})", n, f"{prefix}-{dynamics}")
+                fig = figure(demo, i, f"{dynamics} {differs}, trajectory {i}")
+                st.plotly_chart(fig, width="stretch", key=f"{prefix}-fig-{dynamics}")
 
-
-def pointmass_section() -> None:
-    with data.show_problems():
-        demos = data.load_pointmass_demos()
-        for column, dynamics in zip(st.columns(2), data.DYNAMICS, strict=True):
-            demo = demos[dynamics]
-            with column:
-                n = len(demo["xy"])
-                i = episode_picker(f"{dynamics} trajectory (of {n})", n, f"pm-{dynamics}")
-                title = f"{dynamics} dynamics, trajectory {i}"
-                fig = plots.pointmass_figure(demo["xy"], demo["goal"], demo["obstacle"], i, title)
-                st.plotly_chart(fig, width="stretch", key=f"pm-fig-{dynamics}")
-
-
-DEMO_SECTIONS = {"gridworld": gridworld_section, "pointmass": pointmass_section}
 
 st.header("Per environment")
 for tab, env in zip(st.tabs([data.ENV_TITLES[env] for env in data.ENVS]), data.ENVS, strict=True):
     with tab:
-        if env in DEMO_SECTIONS:
+        if env in DEMOS:
             st.subheader("Demonstrations")
-            DEMO_SECTIONS[env]()
+            demos_section(env)
         st.subheader("Expert training")
         curves_section(env)

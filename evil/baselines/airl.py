@@ -49,9 +49,10 @@ import jax.numpy as jnp
 import optax
 
 from evil.demos import Demonstrations, policy_act_fn, rollout
-from evil.networks import RewardMLP
+from evil.networks import ACTIVATIONS, RewardMLP
 from evil.ppo import Agent, PPOConfig, init_agent, make_policy, make_train
 from evil.rewards import LearnedReward, make_learned_reward
+from evil.schema import at_least, one_of, positive, validate
 
 GENERATOR_REWARDS = ("g", "f")
 
@@ -62,41 +63,31 @@ class AIRLConfig:
     to 1.29-1.49 (5 seeds; the expert gets 2.0) in 180k env steps with PPOConfig(num_envs=16, num_steps=32,
     lr=3e-3). An iteration costs ~0.1 s compiled on 2 busy cores; compilation (15-30 s) dominates such a run."""
 
-    iterations: int = 60  # adversarial iterations (rollout -> discriminator -> PPO)
-    episodes_per_iter: int = 32  # generator episodes rolled out per iteration for the discriminator
-    ppo_updates_per_iter: int = 4  # PPO updates per iteration (each ppo_cfg.steps_per_update env steps)
+    iterations: int = at_least(60, 1)  # adversarial iterations (rollout -> discriminator -> PPO)
+    episodes_per_iter: int = at_least(32, 1)  # generator episodes rolled out per iteration for the discriminator
+    ppo_updates_per_iter: int = at_least(4, 0)  # PPO updates per iteration (each ppo_cfg.steps_per_update env steps)
     # The discriminator has to keep up with a moving generator: 10 steps at 1e-3 left f nearly constant (g only
     # drifted to the log π level), 50 steps at 3e-3 separate expert and generator at ~75-80 % accuracy.
-    disc_steps: int = 50  # discriminator Adam steps per iteration
-    disc_batch_size: int = 128  # expert transitions per discriminator step (and as many generator ones)
-    disc_lr: float = 3e-3  # discriminator Adam step size
+    disc_steps: int = at_least(50, 0)  # discriminator Adam steps per iteration
+    disc_batch_size: int = at_least(128, 1)  # expert transitions per discriminator step (and as many generator ones)
+    disc_lr: float = positive(3e-3)  # discriminator Adam step size
     disc_weight_decay: float = 0.0  # AdamW decay on g and h (0 = plain Adam)
-    gp_weight: float = 0.1  # R1 weight on expert inputs (0 disables); 1.0 learned slower in a 25-iteration trial
-    hidden: int = 64  # width of the g and h MLPs
-    layers: int = 2  # depth of the g and h MLPs
-    activation: str = "tanh"
+    # R1 weight on expert inputs (0 disables); 1.0 learned slower in a 25-iteration trial
+    gp_weight: float = at_least(0.1, 0.0)
+    hidden: int = at_least(64, 1)  # width of the g and h MLPs
+    layers: int = at_least(2, 0)  # depth of the g and h MLPs (0: linear)
+    activation: str = one_of("tanh", ACTIVATIONS)
     gamma: float | None = None  # discount inside f; None = ppo_cfg.gamma (they should agree)
-    ent_weight: float = 1.0  # weight of −log π in the generator reward (1 = AIRL's log D − log(1−D))
-    generator_reward: str = "g"  # "g" or "f": see the module docstring
+    ent_weight: float = at_least(1.0, 0.0)  # weight of −log π in the generator reward (1: log D − log(1−D))
+    generator_reward: str = one_of("g", GENERATOR_REWARDS)  # "g" or "f": see the module docstring
     # PPO clips each value update to ±clip_eps around the old prediction, so returns of large magnitude (AIRL's
     # per-step reward sits near log π_E, several units below 0) are fitted slowly. A positive factor keeps the
     # optimal policy; a fresh PPO on 0.2·g reached 1.11-1.54 in 100 updates, on g 0.58-0.99 (3 seeds). The
     # warm-started generator itself barely cares (its critic tracks the reward): 1.38 vs 1.32 (5-seed means).
-    reward_scale: float = 0.2  # positive factor on the generator reward
+    reward_scale: float = positive(0.2)  # positive factor on the generator reward (a sign flip would invert the task)
 
     def __post_init__(self):
-        if self.generator_reward not in GENERATOR_REWARDS:
-            raise ValueError(f"generator_reward must be one of {GENERATOR_REWARDS}, got {self.generator_reward!r}")
-        for name in ("iterations", "episodes_per_iter", "disc_batch_size"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"AIRLConfig.{name} must be >= 1, got {getattr(self, name)}")
-        for name in ("disc_steps", "ppo_updates_per_iter"):
-            if getattr(self, name) < 0:
-                raise ValueError(f"AIRLConfig.{name} must be >= 0, got {getattr(self, name)}")
-        if self.reward_scale <= 0:
-            raise ValueError(
-                f"AIRLConfig.reward_scale must be > 0 (a sign flip would invert the task), got {self.reward_scale}"
-            )
+        validate(AIRLConfig, self, "AIRLConfig")
 
 
 def env_steps_budget(cfg: AIRLConfig, ppo_cfg: PPOConfig, horizon: int) -> int:

@@ -1,6 +1,8 @@
 """Behavioural cloning with PPO's own policy network, so a BC agent is evaluated by exactly the same code.
 
-`make_bc(cfg, spec)` returns a pure, jittable `fit(key, demos, val_demos=None) -> (agent, metrics)`:
+`make_bc(cfg, ppo_cfg, spec)` returns a pure, jittable `fit(key, demos, val_demos=None) -> (agent, metrics)` for
+the policy network of `ppo_cfg` (its `hidden`, `layers`, `activation`, `normalize_obs`, `init_log_std`: the
+PPOConfig whose `make_policy` evaluates the agent):
 
 * loss: mask-weighted mean of −log π(a|s) over the demonstrations' valid steps — the categorical cross-entropy
   for discrete actions, the Gaussian negative log-likelihood (summed over action dimensions, log-std learned)
@@ -28,43 +30,23 @@ import optax
 from evil.demos import Demonstrations
 from evil.evaluate import cross_entropy
 from evil.ppo import Agent, PPOConfig, RunningStats, init_agent, make_policy
+from evil.schema import at_least, positive, unit
 
 
 @dataclass(frozen=True)
 class BCConfig:
-    """Behavioural-cloning hyperparameters (CPU defaults that fit the small demo sets used here).
+    """Behavioural-cloning hyperparameters (CPU defaults that fit the small demo sets used here). The network is
+    not here: it is the `PPOConfig` given to `make_bc` (in the pipeline, the judge's `transfer.<env>.ppo`)."""
 
-    Network fields (`hidden`, `layers`, `activation`, `normalize_obs`, `init_log_std`) must match the PPOConfig
-    whose `make_policy` evaluates the agent; build with `BCConfig.from_ppo(ppo_cfg, ...)` to copy them.
-    """
-
-    lr: float = 1e-3  # Adam step size; supervised learning tolerates more than PPO's 2.5e-4
-    epochs: int = 200  # maximum passes over the training steps (early stopping usually ends sooner)
-    batch_size: int = 256  # minibatch size in (s, a) pairs (clipped to the number of steps in the demos)
-    weight_decay: float = 0.0  # decoupled (AdamW) decay on actor kernels; 0 = plain Adam, early stopping regularises
-    patience: int = 20  # stop after this many epochs without a new best validation loss
+    lr: float = positive(1e-3)  # Adam step size; supervised learning tolerates more than PPO's 2.5e-4
+    epochs: int = at_least(200, 1)  # maximum passes over the training steps (early stopping usually ends sooner)
+    batch_size: int = at_least(256, 1)  # minibatch size in (s, a) pairs (clipped to the number of demo steps)
+    # decoupled (AdamW) decay on actor kernels; 0 = plain Adam, early stopping regularises
+    weight_decay: float = at_least(0.0, 0.0)
+    patience: int = at_least(20, 1)  # stop after this many epochs without a new best validation loss
     min_delta: float = 0.0  # an epoch is an improvement only if it beats the best val loss by more than this
-    val_fraction: float = 0.2  # share of trajectories held out when no `val_demos` are given (at least one)
-    hidden: int = 64  # policy MLP width (= PPOConfig.hidden)
-    layers: int = 2  # policy MLP depth (= PPOConfig.layers)
-    activation: str = "tanh"  # (= PPOConfig.activation)
-    normalize_obs: bool = False  # (= PPOConfig.normalize_obs); if True the obs statistics come from the train demos
-    init_log_std: float = 0.0  # (= PPOConfig.init_log_std), continuous actions only
-
-    @classmethod
-    def from_ppo(cls, ppo_cfg: PPOConfig, **overrides) -> BCConfig:
-        net = {k: getattr(ppo_cfg, k) for k in ("hidden", "layers", "activation", "normalize_obs", "init_log_std")}
-        return cls(**{**net, **overrides})
-
-    def ppo_config(self) -> PPOConfig:
-        """A PPOConfig with this network, for `make_policy` (evaluation) or to warm-start PPO from BC."""
-        return PPOConfig(
-            hidden=self.hidden,
-            layers=self.layers,
-            activation=self.activation,
-            normalize_obs=self.normalize_obs,
-            init_log_std=self.init_log_std,
-        )
+    # share of trajectories held out when no `val_demos` are given (at least one)
+    val_fraction: float = unit(0.2, strict_low=True)
 
 
 def _flat(demos: Demonstrations):
@@ -102,13 +84,14 @@ def split_demos(key: jax.Array, demos: Demonstrations, val_fraction: float) -> t
     return take(perm[n_val:]), take(perm[:n_val])
 
 
-def make_bc(cfg: BCConfig, spec):
-    """Build `fit(key, demos, val_demos=None) -> (agent, metrics)` for an `EnvSpec` (see module docstring).
+def make_bc(cfg: BCConfig, ppo_cfg: PPOConfig, spec):
+    """Build `fit(key, demos, val_demos=None) -> (agent, metrics)` for an `EnvSpec` and the policy network of
+    `ppo_cfg` (see module docstring); with `ppo_cfg.normalize_obs` the obs statistics come from the train demos.
 
     metrics: `train_loss`, `val_loss` (float32[epochs]: loss on the whole train / val split after each epoch,
     NaN once stopped), `best_epoch` (index of the kept parameters), `epochs_run`, `best_val_loss`.
     """
-    policy = make_policy(cfg.ppo_config(), spec.action_dim, spec.discrete)
+    policy = make_policy(ppo_cfg, spec.action_dim, spec.discrete)
     if cfg.weight_decay:
         tx = optax.adamw(cfg.lr, weight_decay=cfg.weight_decay, mask=_actor_kernels)
     else:
@@ -132,8 +115,8 @@ def make_bc(cfg: BCConfig, spec):
         obs, mask = jnp.pad(obs, [(0, pad)] + [(0, 0)] * (obs.ndim - 1)), jnp.pad(mask, (0, pad))
         act = jnp.pad(act, [(0, pad)] + [(0, 0)] * (act.ndim - 1))
 
-        agent = init_agent(cfg.ppo_config(), k_init, spec.obs_dim, spec.action_dim, spec.discrete)
-        stats = _masked_stats(obs, mask) if cfg.normalize_obs else agent.obs_stats
+        agent = init_agent(ppo_cfg, k_init, spec.obs_dim, spec.action_dim, spec.discrete)
+        stats = _masked_stats(obs, mask) if ppo_cfg.normalize_obs else agent.obs_stats
         agent = Agent(agent.params, stats)
 
         def full_loss(params, d):

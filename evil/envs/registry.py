@@ -6,10 +6,8 @@ from typing import Any
 import jax.numpy as jnp
 from gymnax.environments import environment
 
+from evil.contract import DYNAMICS  # every env has the dynamics demos come from and the ones a reward must transfer to
 from evil.envs import cartpole, gridworld, pointmass, reacher
-
-ENV_NAMES = ("gridworld", "pointmass", "reacher", "cartpole")
-DYNAMICS = ("train", "test")  # every env has the dynamics demos come from and the ones a reward must transfer to
 
 # Default obstacle: centre (0.35, 0.35), between the arena centre and the default fixed goal (0.75, 0.75),
 # so a straight line from most starts in the lower-left half to that goal has to go around it.
@@ -79,6 +77,7 @@ def _cartpole(**options) -> EnvSpec:
 
 
 _BUILDERS = {"gridworld": _gridworld, "pointmass": _pointmass, "reacher": _reacher, "cartpole": _cartpole}
+ENV_NAMES = tuple(_BUILDERS)
 
 
 def make_env(name: str, **options: Any) -> EnvSpec:

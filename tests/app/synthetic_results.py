@@ -14,12 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
+from evil.contract import ONLINE_ENVS
+
 SEEDS = (0, 1, 2)
 ENVS = ("gridworld", "reacher", "pointmass", "cartpole")
 GRID = 5
 GRID_EPISODES, GRID_STEPS = 6, 16
 POINT_EPISODES, POINT_STEPS = 8, 60
-ONLINE_ENVS = ("gridworld", "reacher")
 ONLINE_METHODS = ("evil", "bc", "airl")
 REWARD_METHODS = ("evil", "airl")
 GRID_GOALS = ((0, 4), (4, 0))

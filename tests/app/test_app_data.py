@@ -6,6 +6,7 @@ import ast
 import json
 import math
 import os
+import subprocess
 import sys
 from pathlib import Path
 
@@ -15,7 +16,8 @@ import pytest
 
 from app import data, plots
 
-APP_DIR = Path(__file__).resolve().parents[2] / "app"
+REPO = Path(__file__).resolve().parents[2]
+APP_DIR = REPO / "app"
 
 
 def test_results_dir_from_env(monkeypatch, tmp_path):
@@ -162,18 +164,23 @@ def test_min_max_and_band_figure():
 
 
 def test_app_imports_only_plotting_and_data_libraries():
-    """The dashboard reads files; it must never pull in JAX or the training code."""
+    """The dashboard reads files; it must never pull in JAX or the training code (the results contract, which
+    the pipeline writes with, is pure Python)."""
     allowed = set(sys.stdlib_module_names) | {"streamlit", "plotly", "pandas", "numpy", "app"}
     for file in APP_DIR.rglob("*.py"):
         for node in ast.walk(ast.parse(file.read_text(), filename=str(file))):
             if isinstance(node, ast.Import):
                 names = [alias.name for alias in node.names]
             elif isinstance(node, ast.ImportFrom) and node.level == 0:
-                names = [node.module]
+                names = [f"{node.module}.{alias.name}" for alias in node.names]
             else:
                 continue
             for name in names:
-                assert name.split(".")[0] in allowed, f"{file}: imports {name}"
+                ok = name.split(".")[0] in allowed or name == "evil.contract" or name.startswith("evil.contract.")
+                assert ok, f"{file}: imports {name}"
+    code = "import sys, app.data; print(sorted(m for m in ('jax', 'pipeline') if m in sys.modules))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO)
+    assert out.stdout.strip() == "[]", out.stdout
 
 
 def test_expert_curve_allows_updates_without_a_finished_episode(tmp_path):

@@ -1,0 +1,120 @@
+"""Judging what a method recovered, the same way in stages `online` (train dynamics) and `transfer` (test).
+
+A recovered reward (EvIL, AIRL) is judged by fresh PPO agents (`transfer.<env>`) trained on it from scratch: their
+true return over `evaluation.episodes` fresh episodes, normalised between the random policy's and the expert's of
+the same dynamics, and their cross-entropy on that expert's held-out rollouts. A recovered policy (BC) is judged
+directly, by the same evaluator. Also here: the demos and expert references the judges read, the reward maps, the
+judges' PRNG keys, and the PPO/BC/AIRL configs the stages build from the `Config` (one function each).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from pathlib import Path
+
+import jax
+import numpy as np
+
+from evil.baselines import AIRLConfig, BCConfig, env_steps_budget
+from evil.config import Config
+from evil.demos import load_demos
+from evil.evaluate import normalized_return
+from evil.io import load_json, load_params, load_reward, save_npz
+from evil.ppo import PPOConfig, init_agent
+from evil.transfer import evaluate_agents, train_on_reward
+from pipeline.common import DATA, RESULTS
+from pipeline.reward_maps import reacher_reward_maps, reward_maps
+
+# A judgement's key is its seed plus the offset of its dynamics (train: stage online, test: stage transfer), so a
+# judge never shares a key with the method's own run (key = seed) or with the other stage's judge.
+JUDGE_KEY_OFFSETS = {"train": 1000, "test": 2000}
+
+
+def judge_key(seed: int, dynamics: str) -> jax.Array:
+    return jax.random.PRNGKey(JUDGE_KEY_OFFSETS[dynamics] + seed)
+
+
+# ------------------------------------------------------------------------- configs built from the Config
+
+
+def judge_ppo(cfg: Config, env: str) -> PPOConfig:
+    """The judges' PPO (`transfer.<env>.ppo`), also the network BC fits."""
+    return getattr(cfg.transfer, env).ppo
+
+
+def bc_config(cfg: Config, env: str) -> BCConfig:
+    """BC's hyperparameters; the network it fits is `judge_ppo`'s."""
+    return getattr(cfg.baselines, env).bc
+
+
+def airl_config(cfg: Config, env: str, evil_steps: int | None, horizon: int) -> tuple[AIRLConfig, PPOConfig]:
+    """AIRL's config and its generator's PPO; with `match_evil_budget`, enough iterations for `evil_steps`."""
+    acfg = getattr(cfg.baselines, env).airl  # an AIRLConfig, with the generator's `ppo` and `match_evil_budget`
+    ppo_cfg = acfg.ppo
+    if acfg.match_evil_budget and evil_steps:
+        per_iter = env_steps_budget(dataclasses.replace(acfg, iterations=1), ppo_cfg, horizon)
+        acfg = dataclasses.replace(acfg, iterations=max(1, math.ceil(evil_steps / per_iter)))
+    return acfg, ppo_cfg
+
+
+# ---------------------------------------------------------------------------------- what the judges read
+
+
+def expert_reference(env: str, dynamics: str) -> tuple[float, float]:
+    """(expert return, random return) on `dynamics`, from the experts stage."""
+    m = load_json(RESULTS / "experts" / env / "metrics.json")[dynamics]
+    return float(m["expert_return"]), float(m["random_return"])
+
+
+def demos_of(env: str, dynamics: str, kind: str):
+    """The experts stage's `demos` (what methods learn from) or `heldout` (what the judges score against)."""
+    return load_demos(DATA / "experts" / env / f"{dynamics}_{kind}", env=env)
+
+
+# ---------------------------------------------------------------------------------------------- the judges
+
+
+def judge_reward(cfg: Config, spec, env_params, dynamics, reward_fn, reward_params, key) -> dict:
+    """Fresh PPO agents on a reward under `env_params`: mean return, normalised return, CE on held-out demos."""
+    tcfg = getattr(cfg.transfer, spec.name)
+    ppo_cfg = judge_ppo(cfg, spec.name)
+    k_train, k_eval = jax.random.split(key)
+    agents, _ = train_on_reward(
+        spec, env_params, reward_fn, reward_params, ppo_cfg, tcfg.num_updates, k_train, tcfg.seeds
+    )
+    heldout = demos_of(spec.name, dynamics, "heldout")
+    returns, ces = evaluate_agents(spec, env_params, ppo_cfg, agents, k_eval, cfg.evaluation.episodes, heldout)
+    expert_r, random_r = expert_reference(spec.name, dynamics)
+    return {
+        "return": float(returns.mean()),
+        "return_per_ppo_seed": returns.tolist(),
+        "normalized_return": normalized_return(float(returns.mean()), random_r, expert_r),
+        "cross_entropy": float(np.mean(ces)),
+        "judge_env_steps": int(tcfg.seeds * tcfg.num_updates * ppo_cfg.steps_per_update),
+    }
+
+
+def judge_policy(cfg: Config, spec, env_params, dynamics, seed_dir: Path, key) -> dict:
+    """BC's saved policy (`<seed_dir>/agent.msgpack`) under `env_params`: return, normalised return, CE."""
+    ppo_cfg = judge_ppo(cfg, spec.name)
+    template = init_agent(ppo_cfg, jax.random.PRNGKey(0), spec.obs_dim, spec.action_dim, spec.discrete)
+    agent = load_params(seed_dir / "agent.msgpack", template)
+    heldout = demos_of(spec.name, dynamics, "heldout")
+    # The judge's own evaluator (one program for every seed and dynamics), on a batch of one agent.
+    batch = jax.tree.map(lambda x: x[None], agent)
+    returns, ces = evaluate_agents(spec, env_params, ppo_cfg, batch, key, cfg.evaluation.episodes, heldout)
+    ret, ce = float(returns[0]), float(ces[0])
+    expert_r, random_r = expert_reference(spec.name, dynamics)
+    return {"return": ret, "normalized_return": normalized_return(ret, random_r, expert_r), "cross_entropy": ce}
+
+
+def judge_saved_reward(cfg: Config, spec, env_params, dynamics, seed_dir: Path, key) -> dict:
+    """`judge_reward` on the reward a method saved in `<seed_dir>/reward.{msgpack,json}`."""
+    reward, params, _ = load_reward(seed_dir / "reward")
+    return judge_reward(cfg, spec, env_params, dynamics, reward, params, key)
+
+
+def write_reward_maps(spec, reward, params, path) -> None:
+    maps = reward_maps(spec, reward, params) if spec.name == "gridworld" else reacher_reward_maps(reward, params)
+    save_npz(path, **maps)
