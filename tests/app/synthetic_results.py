@@ -222,6 +222,16 @@ def _grid_reward(rng: np.random.Generator, walls: np.ndarray, peak: tuple, noise
     return np.where(walls, np.nan, reward).astype(np.float32)
 
 
+def _save_trajectories(path: Path, rng, simulate, layout_name: str, names: tuple[str, str], layouts: dict) -> None:
+    """An env's trajectories.npz: per dynamics its layout and what `simulate(rng, layout)` returns, as
+    `<dynamics>_<name>` arrays (the layout of experts' trajectories.npz)."""
+    arrays = {}
+    for dynamics, layout in layouts.items():
+        arrays[f"{dynamics}_{layout_name}"] = layout
+        arrays.update({f"{dynamics}_{n}": a for n, a in zip(names, simulate(rng, layout), strict=True)})
+    np.savez_compressed(path, **arrays)
+
+
 def _gridworld_reward_maps(rng: np.random.Generator, method: str, walls: dict) -> dict[str, np.ndarray]:
     noise = 0.01 if method == "evil" else 0.04
     maps = {"goals": np.asarray(GRID_GOALS, dtype=np.int32)}
@@ -285,23 +295,16 @@ def write_synthetic_results(root: Path, seed: int = 0) -> Path:
     test_walls = np.zeros((GRID, GRID), dtype=bool)
     test_walls[2, 0:3] = True
     test_walls[3, 4] = True
-    train_agent, train_goals = _gridworld(rng, train_walls)
-    test_agent, test_goals = _gridworld(rng, test_walls)
-    np.savez_compressed(
-        root / "experts" / "gridworld" / "trajectories.npz",
-        train_walls=train_walls, train_agent=train_agent, train_goals=train_goals,
-        test_walls=test_walls, test_agent=test_agent, test_goals=test_goals,
-    )  # fmt: skip
-
-    train_obstacle = np.array([0.0, 0.0, 0.35], dtype=np.float32)
-    test_obstacle = np.array([0.25, -0.2, 0.5], dtype=np.float32)
-    train_xy, train_goal = _pointmass(rng, train_obstacle)
-    test_xy, test_goal = _pointmass(rng, test_obstacle)
-    np.savez_compressed(
-        root / "experts" / "pointmass" / "trajectories.npz",
-        train_xy=train_xy, train_goal=train_goal, train_obstacle=train_obstacle,
-        test_xy=test_xy, test_goal=test_goal, test_obstacle=test_obstacle,
-    )  # fmt: skip
+    walls = {"train": train_walls, "test": test_walls}
+    experts = root / "experts"
+    _save_trajectories(experts / "gridworld" / "trajectories.npz", rng, _gridworld, "walls", ("agent", "goals"), walls)
+    obstacles = {
+        "train": np.array([0.0, 0.0, 0.35], dtype=np.float32),
+        "test": np.array([0.25, -0.2, 0.5], dtype=np.float32),
+    }
+    _save_trajectories(
+        experts / "pointmass" / "trajectories.npz", rng, _pointmass, "obstacle", ("xy", "goal"), obstacles
+    )
 
     for env in ONLINE_ENVS:
         for method in ONLINE_METHODS:
@@ -312,7 +315,7 @@ def write_synthetic_results(root: Path, seed: int = 0) -> Path:
                 continue
             for map_seed in SEEDS:
                 if env == "gridworld":
-                    maps = _gridworld_reward_maps(rng, method, {"train": train_walls, "test": test_walls})
+                    maps = _gridworld_reward_maps(rng, method, walls)
                 else:
                     maps = _reacher_reward_maps(rng, method)
                 np.savez_compressed(folder / f"reward_maps_seed{map_seed}.npz", **maps)
