@@ -79,6 +79,7 @@ stages:
         - evil/transfer.py
         - evil/envs
         - evil/runner.py
+        - evil/sharding.py
         - ${item.code}
         - ${item.budget}
         - evil/distill.py

@@ -38,6 +38,7 @@ import optax
 from evosax.algorithms import CMA_ES, SNES, Open_ES, Sep_CMA_ES, xNES
 from jax.flatten_util import ravel_pytree
 
+from evil import sharding
 from evil.config import STRATEGIES, EvilConfig
 from evil.demos import Demonstrations
 from evil.distill import demo_features, distill
@@ -149,7 +150,8 @@ class Evil:
         solution = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), template)
         self.strategy, self.es_params = make_strategy(cfg.strategy, cfg.population, solution, cfg.sigma, cfg.lr)
         self.train = make_train(self.ppo, spec.env, self.reward, max_updates=cfg.inner.max)
-        self.train_true = make_train(self.ppo, spec.env, None, max_updates=cfg.inner.max)
+        # The diagnostics' true-reward agent trains in the population's vmapped call: reward params (θ, use_true).
+        self._train_or_true = make_train(self.ppo, spec.env, self.reward, max_updates=cfg.inner.max, or_true=True)
         features, weights = demo_features(self.reward, demos)
         # Demonstrations and env params are jit arguments, not constants baked into the program.
         self._data = {k: jnp.asarray(getattr(demos, k)) for k in ("obs", "actions", "next_obs", "mask")}
@@ -188,8 +190,8 @@ class Evil:
         return state.replace(es_state=self._with_mean(state.es_state, genome))
 
     def restore(self, state: EvilState) -> EvilState:
-        """A state read back from a file (numpy leaves), on the device with the types a computed one has."""
-        return _strong(jax.device_put(state))
+        """A state read back from a file (numpy leaves), on the devices with the types a computed one has."""
+        return _strong(sharding.replicate(state))
 
     def _init(self, key):
         k_genome, k_pi0, k_es = jax.random.split(key, 3)
@@ -201,20 +203,25 @@ class Evil:
         return _strong(EvilState(es_state=es_state, pi0=pi0, generation=zero, inner_updates=zero))
 
     def init(self, key: jax.Array) -> EvilState:
-        return self._init_jit(key)
+        return self.restore(self._init_jit(key))  # placed as generations return it: one program for all
 
     def _member(self, genome, train_key, num_inner, pi0, data):
-        """Train from π₀ on one genome's reward (and env params), return (fitness, true return of the agent)."""
+        """Train from π₀ on one genome's reward (and env params), return (fitness, true return of the agent).
+        `genome` may be a pair (genome, use_true): where use_true, the agent trains on the env's own reward."""
+        genome, use_true = genome if isinstance(genome, tuple) else (genome, None)
         env_params = self.genome_to_env_params(genome, data["env_params"])
-        ts, m = self.train(train_key, genome["reward"], env_params, num_inner, pi0)
+        if use_true is None:
+            ts, m = self.train(train_key, genome["reward"], env_params, num_inner, pi0)
+        else:
+            ts, m = self._train_or_true(train_key, (genome["reward"], use_true), env_params, num_inner, pi0)
         fit = self.fitness_fn(self.policy, ts.agent, data, genome)
         return fit, _last_finite(m["true_return"], num_inner)
 
     def evaluate_population(self, state: EvilState, population, train_key, num_inner, data=None):
         """Fitness and true return of every member, all trained from `train_key` and `state.pi0`. Pure."""
         data = self._data if data is None else data
-        member = jax.vmap(self._member, in_axes=(0, None, None, None, None))
-        return member(population, train_key, num_inner, state.pi0, data)
+        # vmapped over the members; on several devices split evenly among them (one device: a plain vmap).
+        return sharding.map_population(self._member, population, train_key, num_inner, state.pi0, data)
 
     def _distill_mean(self, genome, data):
         d = self.cfg.distill
@@ -229,22 +236,13 @@ class Evil:
         stats = dict(l1_before=info["l1_before"], l1_after=info["l1_after"], distill_mse=info["mse"])
         return {**genome, "reward": params}, stats
 
-    def _diagnostics(self, state: EvilState, mean, mean_fit, mean_return, train_key, num_inner, data) -> dict:
-        """Row entries of the generation's reference agents, each trained like a member (same key, same π₀, same
-        length): the ES mean's (it rode along with the population), the true reward's and the null reward's."""
-        env_params = self.genome_to_env_params(mean, data["env_params"])
-        ts, m = self.train_true(train_key, None, env_params, num_inner, state.pi0)
-        # The null reward R = 0 (PPO only drifts): the fitness can steer the ES to the true reward only
-        # where the true reward's fitness beats this one by more than the members' spread.
+    def _diagnostics(self, mean):
+        """The generation's reference agents, trained like members (same key, π₀ and length) in the population's
+        vmapped call: the ES mean's, the TRUE reward's and the null reward R = 0's (PPO only drifts: the fitness
+        can steer the ES to the true reward only where the true reward's fitness beats the null's by more than the
+        members' spread). -> (their genomes stacked, their use_true flags)."""
         null = {**mean, "reward": jax.tree.map(jnp.zeros_like, mean["reward"])}
-        ts_null, _ = self.train(train_key, null["reward"], env_params, num_inner, state.pi0)
-        return dict(
-            mean_fitness=mean_fit,
-            mean_true_return=mean_return,
-            true_fitness=self.fitness_fn(self.policy, ts.agent, data, mean),
-            true_reward_return=_last_finite(m["true_return"], num_inner),
-            null_fitness=self.fitness_fn(self.policy, ts_null.agent, data, null),
-        )
+        return jax.tree.map(lambda *g: jnp.stack(g), mean, mean, null), jnp.asarray([False, True, False])
 
     def _warm_start(self, pi0, generation, genome, warm_key, num_inner, data):
         """(π₀, warm started?): every `warm_start_every` generations, the policy trained from π₀ on `genome`."""
@@ -264,10 +262,11 @@ class Evil:
         pop_size = self.cfg.population
         mean = self.mean_genome(state)
         population, es_state = self.strategy.ask(k_ask, state.es_state, self.es_params)
-        # The ES mean rides along as one more member: same key, same π₀, same length, one vmapped call.
         batch = population
-        if self.diagnostics:
-            batch = jax.tree.map(lambda p, m: jnp.concatenate([p, m[None]]), population, mean)
+        if self.diagnostics:  # the reference agents ride along as three more members
+            extra, use_true = self._diagnostics(mean)
+            batch = jax.tree.map(lambda p, e: jnp.concatenate([p, e]), population, extra)
+            batch = (batch, jnp.concatenate([jnp.zeros(pop_size, bool), use_true]))
         fit_all, ret_all = self.evaluate_population(state, batch, k_train, num_inner, data)
         fitness = fit_all[:pop_size]
         es_state, _ = self.strategy.tell(k_tell, population, fitness, es_state, self.es_params)
@@ -285,7 +284,9 @@ class Evil:
             **dstats,
         )
         if self.diagnostics:
-            row.update(self._diagnostics(state, mean, fit_all[pop_size], ret_all[pop_size], k_train, num_inner, data))
+            fit, ret = fit_all[pop_size:], ret_all[pop_size:]
+            row.update(mean_fitness=fit[0], mean_true_return=ret[0], true_fitness=fit[1], true_reward_return=ret[1])
+            row.update(null_fitness=fit[2])
             updates = updates + 3 * num_inner
 
         pi0 = state.pi0

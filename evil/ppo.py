@@ -4,7 +4,9 @@
 `train(key, reward_params, env_params, num_updates, init=None) -> (TrainState, metrics)`:
 
 * the reward is an argument: `reward_fn(reward_params, obs, action, next_obs) -> scalar`; `reward_fn=None`
-  trains on the environment's own reward (then `reward_params` is ignored and may be None);
+  trains on the environment's own reward (then `reward_params` is ignored and may be None); with `or_true=True`
+  `reward_params` is `(params, use_true)` and a `use_true` agent trains on the env's own reward instead, so agents
+  on learned and on true rewards share one vmapped program (EvIL's diagnostics);
 * `env_params` is traced, so one compiled call vmaps over environments with different physics;
 * `num_updates` is traced (a `fori_loop` bound), so a growing inner loop never recompiles. Per-update metrics
   are written into arrays of static length `max_updates` (NaN past `num_updates`);
@@ -208,6 +210,7 @@ class _Setup:
     cfg: PPOConfig
     env: Any
     reward_fn: RewardFn | None
+    or_true: bool
     network: ActorCritic
     discrete: bool
     max_updates: int
@@ -251,10 +254,11 @@ def _rollout_step(s: _Setup, reward_params, env_params, state: TrainState, _) ->
         jax.random.split(k_step, s.cfg.num_envs), state.env_state, to_env_action(action, s.discrete), env_params
     )
     final_obs = info["final_observation"]
-    if s.reward_fn is None:
-        reward = true_r
-    else:
-        reward = jax.vmap(s.reward_fn, in_axes=(None, 0, 0, 0))(reward_params, state.obs, action, final_obs)
+    reward = true_r
+    if s.reward_fn is not None:
+        params, use_true = reward_params if s.or_true else (reward_params, False)
+        learned = jax.vmap(s.reward_fn, in_axes=(None, 0, 0, 0))(params, state.obs, action, final_obs)
+        reward = jnp.where(use_true, true_r, learned)  # exact either way: a select, not a blend
     done = jnp.logical_or(term, trunc)
     ep_true = state.ep_true + true_r
     ep_learned = state.ep_learned + reward
@@ -321,12 +325,12 @@ def _update(s: _Setup, tx, reward_params, env_params, i, carry):
     return state, metrics
 
 
-def make_train(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, max_updates: int = 100):
+def make_train(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, max_updates: int = 100, or_true=False):
     """Build the pure train function (see module docstring). `env` is a gymnax Environment."""
     if (n := cfg.num_envs * cfg.num_steps) % cfg.num_minibatches:
         raise ValueError(f"num_envs*num_steps={n} is not divisible by num_minibatches={cfg.num_minibatches}")
     action_dim, discrete = env_action_info(env, env.default_params)
-    s = _Setup(cfg, env, reward_fn, make_network(cfg, action_dim, discrete), discrete, max_updates)
+    s = _Setup(cfg, env, reward_fn, or_true, make_network(cfg, action_dim, discrete), discrete, max_updates)
 
     def train(key, reward_params, env_params, num_updates, init: Agent | TrainState | None = None, horizon=None):
         """`init`: None (fresh agent), an `Agent` (warm start: fresh optimiser and envs), or a `TrainState`

@@ -166,7 +166,8 @@ def bc_seed(env: str, cfg: Config, seed: int) -> SeedResult:
     seed_dir = DATA / "online" / f"{env}-bc" / f"seed{seed}"
     key = jax.random.PRNGKey(seed)
     start = time.time()
-    agent, m = jax.jit(make_bc(bc_config(cfg, env), judge_ppo(cfg, env), spec))(key, demos)
+    # Blocking: a jitted call returns once dispatched, so the clock must wait for the result.
+    agent, m = jax.block_until_ready(jax.jit(make_bc(bc_config(cfg, env), judge_ppo(cfg, env), spec))(key, demos))
     wall = time.time() - start
     save_params(seed_dir / "agent.msgpack", agent)
     judged = judge_policy(cfg, spec, spec.train_params, "train", seed_dir, judge_key(seed, "train"))
@@ -200,7 +201,8 @@ def airl_seed(env: str, cfg: Config, seed: int) -> SeedResult:
         f"{env_steps_budget(acfg, ppo_cfg, horizon)} env steps (EvIL used {evil_steps})",
         file=sys.stderr,
     )
-    g_params, agent, m = jax.jit(make_airl(acfg, ppo_cfg, spec, horizon))(key, demos, spec.train_params)
+    fit = jax.jit(make_airl(acfg, ppo_cfg, spec, horizon))
+    g_params, agent, m = jax.block_until_ready(fit(key, demos, spec.train_params))  # the clock waits for the fit
     wall = time.time() - start
     g = dataclasses.replace(g_network(acfg, spec), scale=acfg.reward_scale)
     save_reward(seed_dir / "reward", g, g_params, env=env, method="airl", seed=seed)

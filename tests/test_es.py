@@ -19,7 +19,7 @@ from evil.config import DistillConfig, EvilConfig, InnerLoopConfig, RestartConfi
 from evil.demos import rollout
 from evil.envs import EnvSpec
 from evil.es import STRATEGIES, flatten_genome, make_evil, make_strategy
-from evil.ppo import PPOConfig
+from evil.ppo import PPOConfig, make_train
 from evil.rewards import make_learned_reward
 from evil.runner import selection_scores, start_plan, train_evil
 
@@ -181,6 +181,25 @@ def test_null_reward_diagnostic_shows_whether_the_fitness_can_discriminate(bandi
     assert (true < null - 0.4).all(), (true, null)
     # A zero reward trains differently from the ES mean's, so the null is its own agent, not a copy.
     assert not np.allclose(null, [r["mean_fitness"] for r in rows])
+
+
+def test_reference_agents_ride_in_the_population_call_and_are_their_own_trainings(bandit):
+    """The true- and null-reward agents train inside the population's vmapped call (reward params (θ, use_true));
+    each must be the agent its own training gives: PPO on the env's reward / on R = 0, same key, π₀ and k."""
+    spec, demos = bandit
+    evil = make_evil(cfg(inner=InnerLoopConfig(start=3, every=1, max=3)), spec, demos)
+    state, key = evil.init(jax.random.PRNGKey(1)), jax.random.PRNGKey(2)
+    _, row = evil.generation(state, key)
+    k_train = jax.random.split(jax.random.fold_in(key, 0), 4)[1]  # `_step`'s training key at generation 0
+    mean, env_params = evil.mean_genome(state), evil._data["env_params"]
+    null = {**mean, "reward": jax.tree.map(jnp.zeros_like, mean["reward"])}
+    true_train = make_train(evil.ppo, spec.env, None, max_updates=3)
+    true_agent = jax.jit(lambda: true_train(k_train, None, env_params, 3, state.pi0)[0].agent)()
+    null_agent = jax.jit(lambda: evil.train(k_train, null["reward"], env_params, 3, state.pi0)[0].agent)()
+    fitness = lambda agent, genome: float(evil.fitness_fn(evil.policy, agent, evil._data, genome))
+    np.testing.assert_allclose(float(row["true_fitness"]), fitness(true_agent, mean), rtol=1e-5)
+    np.testing.assert_allclose(float(row["null_fitness"]), fitness(null_agent, null), rtol=1e-5)
+    assert abs(float(row["true_fitness"]) - float(row["null_fitness"])) > 1e-3  # two different agents
 
 
 def test_members_share_the_training_key_and_pi0(growing):

@@ -159,3 +159,22 @@ def test_orthogonal_init_matches_flax_bit_for_bit_under_vmap():
     np.testing.assert_array_equal(np.asarray(ours), np.asarray(flax_init))
     gram = np.einsum("abij,abik->abjk", np.asarray(ours), np.asarray(ours))
     np.testing.assert_allclose(gram, np.broadcast_to(0.25 * np.eye(4), gram.shape), atol=1e-5)
+
+
+def test_or_true_trains_each_agent_on_the_envs_reward_or_the_learned_one_exactly():
+    # `or_true`: reward params (θ, use_true). In one vmapped call a use_true agent must be the agent PPO trains on
+    # the env's own reward, the others the agents of the learned reward — bit for bit, since the choice is a select.
+    spec = make_env("cartpole")
+    reward = make_learned_reward(spec.obs_dim, spec.action_dim, spec.discrete, hidden=8, layers=1)
+    params = reward.init(jax.random.PRNGKey(3))
+    key, n = jax.random.PRNGKey(4), 3
+    mixed = make_train(SMALL, spec.env, reward, max_updates=n, or_true=True)
+    run = jax.jit(jax.vmap(lambda flag: mixed(key, (params, flag), spec.train_params, n)[1]))
+    both = run(jnp.asarray([True, False]))
+    true_only = jax.jit(lambda: make_train(SMALL, spec.env, None, max_updates=n)(key, None, spec.train_params, n)[1])()
+    learned = jax.jit(lambda: make_train(SMALL, spec.env, reward, max_updates=n)(key, params, spec.train_params, n)[1])()
+    for name in ("mean_reward", "true_return", "learned_return", "entropy"):
+        np.testing.assert_allclose(both[name][0], true_only[name], rtol=1e-6, err_msg=name)
+        np.testing.assert_allclose(both[name][1], learned[name], rtol=1e-6, err_msg=name)
+    # The learned reward is not the env's (cartpole pays 1 a step): the two agents really differ.
+    assert not np.allclose(both["mean_reward"][0], both["mean_reward"][1])
