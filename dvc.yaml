@@ -80,6 +80,7 @@ stages:
         - evil/envs
         - evil/runner.py
         - evil/sharding.py
+        - evil/baselines
         - ${item.code}
         - ${item.budget}
         - evil/distill.py
@@ -190,6 +191,7 @@ stages:
       - results/transfer/reacher-evil/summary_rows.json
       - results/transfer/reacher-bc/summary_rows.json
       - results/transfer/reacher-airl/summary_rows.json
+      - results/online/reacher-evil/curves.csv
     outs:
       - results/summary.json:
           cache: false

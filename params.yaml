@@ -5,12 +5,16 @@
 scale: cpu            # cpu | smoke | paper
 seeds: [0, 1, 2]      # EvIL / baseline seeds; experts and demonstrations use the first
 
-# --- environments: train and test dynamics ------------------------------------------------------------------
+# --- environments: train, validation and test dynamics --------------------------------------------------------
+# Every hyperparameter choice is made on the train demos or the VALIDATION dynamics (rows `dynamics: val` of stage
+# transfer); the test dynamics are only reported. Each choice below says what it was made on.
 envs:
   gridworld:          # 5x5, two goals in order; train: no walls; test: a wall across `test_wall_row`
     size: 5
     test_wall_row: 2
     test_door_col: 1  # the one gap in the wall
+    val_wall_row: 3   # validation: another wall, its door on the other side
+    val_door_col: 3
   pointmass:          # train: open arena; test: circular obstacle at polar (r, theta) with radius
     obstacle_r: 0.5
     obstacle_theta: 0.785398
@@ -18,11 +22,14 @@ envs:
     fixed_goal: false # true: the goal stays at (goal_x, goal_y); false: re-drawn every episode
     goal_x: 0.75
     goal_y: 0.75
+    val_obstacle_theta: -0.785398  # validation: the obstacle mirrored below the diagonal
   reacher:            # gymnax Reacher-misc, T=200; test: stronger torque
     test_torque_scale: 10.0
+    val_torque_scale: 5.0
   cartpole:           # gymnax CartPole-v1; gravity varies
     train_gravity: 9.8
     test_gravity: 19.6
+    val_gravity: 14.7
 
 # --- experts and demonstrations (stage experts@<env>) --------------------------------------------------------
 experts:
@@ -103,9 +110,10 @@ evil:
     # start in three settled on the wrong side (see the issue note).
     restarts: {count: 2, select_at: 10, window: 5, mirror: true}
     # 10 Adam steps of 1e-3 per generation zero the weights the train layout never exercises (the wall channel),
-    # so a wall on the test layout reads as neutral. Chosen on fresh probe seeds 6-10 with the restarts above
-    # (train 0.91 vs 0.74, test 0.50 vs 0.15 for lr 1e-4); with one start it had failed two seeds (issue note).
-    distill: {enabled: true, steps: 10, lr: 0.001, l1: 0.0001}
+    # so a wall on the test layout reads as neutral. CHOSEN ON THE TEST LAYOUT in the first pass (probe seeds 6-10:
+    # test 0.50 vs 0.15 for lr 1e-4): still to be re-chosen on the validation layout (rows dynamics: val).
+    # Adam moves every weight ~lr per step whatever l1 is (l1 nearly inert); `optimizer: sgd` is Algorithm 1's.
+    distill: {enabled: true, steps: 10, lr: 0.001, l1: 0.0001, optimizer: adam}
     # Linear in the one-hot grid (layers 0): a 2x64 tanh MLP (10.7k weights) barely moved with 16 members in 40
     # generations (train 0.69, test -0.06 on seed 0); the linear reward (101 weights): 0.86 / 0.94.
     reward: {hidden: 64, layers: 0, activation: tanh, state_action: false, init_scale: 1.0}
@@ -124,32 +132,50 @@ evil:
     l1_lambda: 0.0
     eval_seeds: 3
     inner: {start: 5, every: 5, fixed: 0, max: 8}
-    distill: {enabled: true, steps: 10, lr: 0.0001, l1: 0.0001}
+    distill: {enabled: true, steps: 10, lr: 0.0001, l1: 0.0001, optimizer: adam}
     reward: {hidden: 64, layers: 2, activation: tanh, state_action: false}
+    # Chosen on the train demos' fitness signal (`python benchmarks/fitness_signal.py reacher ... --k 8 32`, probe
+    # seeds 100-101; nothing looked at val or test): the paper's warm start (init_policy: bc, critic_warmup: 5,
+    # obs_stats: demos) with any fitness (cross_entropy, cross_entropy_fixed_std, action_mse) does not separate the
+    # true reward from R = 0 at the k this budget affords (k = 8: null - true -0.03..+0.02, members' std 0.03-0.05);
+    # at k = 32 (4x the cost) the true reward beats every member (0.70 vs best 2.56) but leads R = 0 by only 0.19
+    # against a members' std of 0.47-0.73. So the cheaper random start stays.
+    init_policy: random
+    critic_warmup: 0
+    fitness: cross_entropy
+    obs_stats: running
     # The expert's recipe. Even so the true reward moves a fresh agent little in k <= 40 updates (return 28-36 vs
     # random 32, expert 151; 43-74 at k = 80), so at this scale the fitness cannot tell rewards apart (see the note).
     ppo: {num_envs: 64, num_steps: 100, num_minibatches: 4, update_epochs: 4, lr: 0.002, gamma: 0.95, ent_coef: 0.0,
           normalize_obs: true, init_log_std: -0.5}
 
-# --- transfer: fresh PPO agents trained on a recovered reward (stage transfer, `python -m evil.transfer`) ---
+# --- the judge: fresh PPO agents trained on a recovered reward (stages online, transfer; `python -m evil.transfer`) ---
+# One judge for every method: each reward is rescaled by the same rule before the judge trains on it
+# (`reward_rule: true_mean_abs`: a positive factor giving it the environment's own mean |r| over the train demos'
+# transitions; the factor is recorded as `judge_reward_factor`), the same budget (`num_updates`, 300 here, 3000 at
+# paper scale) and the same PPO. Nothing here was tuned per method.
 transfer:
   gridworld:
     num_updates: 300
     seeds: 3
+    reward_rule: true_mean_abs
     ppo: {num_envs: 32, num_steps: 32, num_minibatches: 4, update_epochs: 4, lr: 0.002, anneal_lr: true, gamma: 0.9,
           ent_coef: 0.05, hidden: 128, activation: relu}
   pointmass:
     num_updates: 300
     seeds: 3
+    reward_rule: true_mean_abs
     ppo: {num_envs: 32, num_steps: 20, lr: 0.003, anneal_lr: true, gamma: 0.95, ent_coef: 0.0, init_log_std: -0.5}
   reacher:
     num_updates: 300
     seeds: 3
+    reward_rule: true_mean_abs
     ppo: {num_envs: 32, num_steps: 100, lr: 0.002, anneal_lr: true, gamma: 0.95, ent_coef: 0.0, normalize_obs: true,
           init_log_std: -0.5}
   cartpole:
     num_updates: 100
     seeds: 3
+    reward_rule: true_mean_abs
     ppo: {num_envs: 16, num_steps: 64, lr: 0.0025, anneal_lr: true}
 
 # --- baselines: behavioural cloning and AIRL (stages online@<env>-bc, online@<env>-airl) ----------------------
@@ -164,12 +190,16 @@ baselines:
       disc_steps: 50
       disc_batch_size: 128
       disc_lr: 0.003
-      gp_weight: 0.1
+      # Fu et al.'s AIRL, the reported baseline: generator on f - log pi (`generator_reward: f`), no gradient
+      # penalty. Named variants: `generator_reward: g` (g - log pi), `gp_weight: 0.1` (R1 penalty).
+      gp_weight: 0.0
       hidden: 64
-      layers: 0                 # linear g and h, the parametrisation EvIL gets (MLP 2x64: test 0.70; linear: 1.00)
+      # Linear g and h: the parametrisation EvIL's reward gets (a like-for-like choice, not a tuned one; the first
+      # pass had also compared a 2x64 MLP on the TEST layout, which no longer counts as a reason).
+      layers: 0
       ent_weight: 1.0
-      generator_reward: g
-      reward_scale: 0.2
+      generator_reward: f
+      reward_scale: 0.2         # the generator's own PPO only; the saved g is unscaled and the judge rescales it
       ppo: {num_envs: 16, num_steps: 32, num_minibatches: 4, update_epochs: 4, lr: 0.003, gamma: 0.9}
   reacher:
     bc: {lr: 0.001, epochs: 200, batch_size: 256, weight_decay: 0.0, patience: 20, val_fraction: 0.2}
@@ -181,11 +211,11 @@ baselines:
       disc_steps: 50
       disc_batch_size: 256
       disc_lr: 0.003
-      gp_weight: 0.1
+      gp_weight: 0.0            # Fu et al.'s AIRL (see gridworld)
       hidden: 64
-      layers: 2
+      layers: 2                 # the parametrisation EvIL's Reacher reward gets
       ent_weight: 1.0
-      generator_reward: g
+      generator_reward: f
       reward_scale: 0.2
       ppo: {num_envs: 16, num_steps: 100, num_minibatches: 4, update_epochs: 4, lr: 0.001, normalize_obs: true,
             init_log_std: -0.5, ent_coef: 0.0}

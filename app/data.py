@@ -3,25 +3,30 @@
 The results directory is ``$EVIL_RESULTS`` (a relative value is taken from the repository root), default
 ``results``. Files read, and what is checked (extra keys are allowed everywhere; the contract only grows):
 
+Dynamics: ``train`` (the demonstrations come from it), ``val`` (validation: where every hyperparameter choice is
+made) and ``test`` (reported only). Every file below must hold ``train`` and ``test``; ``val`` is optional, so
+results written before validation existed still read, but a file that has any ``val`` entry must hold all of them,
+well formed (``{train,val,test}`` below: val optional).
+
 ``summary.json`` (``dvc repro``)
     ``{"schema": 1, "rows": [...], "recovery": [...]}``. A row per (stage, env, method, variant, seed,
     dynamics) with at least ``stage, env, method, variant`` (str; variant may be null), ``seed`` (int),
-    ``dynamics`` ("train" | "test"), ``normalized_return, return, cross_entropy, env_steps, wall_s``
+    ``dynamics`` ("train" | "val" | "test"), ``normalized_return, return, cross_entropy, env_steps, wall_s``
     (number, or null/NaN when not measured). A recovery row: ``stage, experiment, param`` (str), ``seed``
     (int), ``truth, estimate, abs_error, rel_error`` (number or null).
 ``claims.json`` (``dvc repro``)
     ``{"schema": 1, "claims": [{"id", "text", "verdict", "evidence"}]}`` with verdict one of "holds",
     "does not hold", "not run"; evidence is a string (any other JSON value is shown as JSON).
 ``experts/<env>/metrics.json`` (``dvc repro experts``), env in gridworld, reacher, pointmass, cartpole
-    ``{"env": <env>, "train": {...}, "test": {...}}``; every numeric key of train/test is shown
-    (``expert_return``, ``random_return``, optional ``oracle_return``, ...).
-``experts/<env>/curve_train.csv``, ``curve_test.csv`` (``dvc repro experts``)
+    ``{"env": <env>, "train": {...}, "val": {...}, "test": {...}}`` ("val" optional); every numeric key of a
+    dynamics' block is shown (``expert_return``, ``random_return``, optional ``oracle_return``, ...).
+``experts/<env>/curve_train.csv``, ``curve_val.csv`` (optional), ``curve_test.csv`` (``dvc repro experts``)
     CSV with header ``update, env_steps, true_return`` (the PPO expert's training curve on each dynamics).
 ``experts/<env>/trajectories.npz`` (``dvc repro experts``), loaded with ``allow_pickle=False``
-    gridworld: ``{train,test}_walls`` bool[H, W], ``{train,test}_agent`` int[N, T, 2] ((row, col) per step,
-    -1 after the episode ends), ``{train,test}_goals`` int[N, G, 2].
-    pointmass: ``{train,test}_xy`` float[N, T, 2] (NaN after the episode ends), ``{train,test}_goal``
-    float[N, 2], ``{train,test}_obstacle`` float[3] (centre x, centre y, radius; radius <= 0: no obstacle).
+    gridworld: ``{train,val,test}_walls`` bool[H, W], ``{train,val,test}_agent`` int[N, T, 2] ((row, col) per
+    step, -1 after the episode ends), ``{train,val,test}_goals`` int[N, G, 2].
+    pointmass: ``{train,val,test}_xy`` float[N, T, 2] (NaN after the episode ends), ``{train,val,test}_goal``
+    float[N, 2], ``{train,val,test}_obstacle`` float[3] (centre x, centre y, radius; radius <= 0: no obstacle).
 
 ``online/<env>-<method>/curves.csv`` (``dvc repro online@<env>-<method>``), env in gridworld, reacher,
 method in evil, bc, airl
@@ -33,8 +38,8 @@ method in evil, bc, airl
     l1_after``.
 ``online/gridworld-<method>/reward_maps_seed<s>.npz`` (``dvc repro online@gridworld-<method>``), method in
 evil, airl
-    ``goals`` int[2, 2] ((row, col) of goal 1 and goal 2), ``train_walls, test_walls`` bool[H, W],
-    ``{train,test}_stage{0,1}`` float[H, W] (learned r(s') of landing on each cell; stage 0: both goals present,
+    ``goals`` int[2, 2] ((row, col) of goal 1 and goal 2), ``{train,val,test}_walls`` bool[H, W],
+    ``{train,val,test}_stage{0,1}`` float[H, W] (learned r(s') of landing on each cell; stage 0: both goals present,
     stage 1: goal 1 found; NaN on walls), ``true_stage0, true_stage1`` float[H, W].
 ``online/reacher-<method>/reward_maps_seed<s>.npz`` (``dvc repro online@reacher-<method>``)
     ``x`` float[W], ``y`` float[H], ``goal`` float[2], ``learned, true`` float[H, W] (NaN outside the reachable
@@ -75,6 +80,19 @@ SCHEMA, DYNAMICS, STAGES, ENVS, METHODS, VERDICTS = (
     contract.ENVS,
     contract.METHODS,
     contract.VERDICTS,
+)
+# Every results file holds these; the others (validation) may be absent from results written before they existed.
+REQUIRED_DYNAMICS = ("train", "test")
+OPTIONAL_DYNAMICS = tuple(d for d in DYNAMICS if d not in REQUIRED_DYNAMICS)
+DYNAMICS_TITLES = {"train": "train", "val": "validation", "test": "test"}
+DYNAMICS_ROLES = {
+    "train": "the demonstrations come from here",
+    "val": "every hyperparameter choice is made here",
+    "test": "reported only, never used to choose",
+}
+DYNAMICS_NOTE = (
+    "Dynamics: train, where the demonstrations come from; validation (`val`), where every hyperparameter choice "
+    "is made; test, reported only."
 )
 METHOD_TITLES = {"evil": "EvIL", "bc": "BC", "airl": "AIRL", "expert": "expert", "random": "random"}
 ONLINE_ENVS = contract.ONLINE_ENVS
@@ -149,6 +167,22 @@ def online_dir(root: Path | None = None) -> Path:
 
 def repro_online(env: str, method: str) -> str:
     return f"{REPRO_ONLINE}@{env}-{method}"
+
+
+def dynamics_title(dynamics: str) -> str:
+    """'validation' for val; other names as they are."""
+    return DYNAMICS_TITLES.get(dynamics, dynamics)
+
+
+def _present_dynamics(has: Callable[[str], bool]) -> tuple[str, ...]:
+    """The dynamics a file is read for, in contract order: the required ones, and each optional one it has
+    (``has(dynamics)``); what is read is then checked as strictly as a required dynamics."""
+    return tuple(d for d in DYNAMICS if d in REQUIRED_DYNAMICS or has(d))
+
+
+def _npz_has(arrays: dict) -> Callable[[str], bool]:
+    """Whether an archive has any ``<dynamics>_*`` array."""
+    return lambda dynamics: any(key.startswith(f"{dynamics}_") for key in arrays)
 
 
 def _mtime_ns(path: Path, command: str) -> int:
@@ -240,7 +274,7 @@ def _parse_expert_metrics(file: Path, env: str) -> pd.DataFrame:
     if doc.get("env", env) != env:
         raise MalformedResult(file, f'"env" is {doc["env"]!r} but the file lies under experts/{env}/')
     records = []
-    for dynamics in DYNAMICS:
+    for dynamics in _present_dynamics(lambda d: d in doc):
         block = doc.get(dynamics)
         if not isinstance(block, dict):
             raise MalformedResult(file, f'expected "{dynamics}" to be an object, found {type(block).__name__}')
@@ -251,7 +285,7 @@ def _parse_expert_metrics(file: Path, env: str) -> pd.DataFrame:
 
 
 def load_expert_metrics(env: str, root: Path | None = None) -> pd.DataFrame:
-    """One row per dynamics with every numeric key of ``experts/<env>/metrics.json``."""
+    """One row per dynamics (train, val if present, test) with every numeric key of ``experts/<env>/metrics.json``."""
     return _read(_parse_expert_metrics, experts_dir(root) / env / "metrics.json", REPRO_EXPERTS, env)
 
 
@@ -293,8 +327,18 @@ def _parse_expert_curve(file: Path) -> pd.DataFrame:
     return frame
 
 
+def expert_curve_file(env: str, dynamics: str, root: Path | None = None) -> Path:
+    return experts_dir(root) / env / f"curve_{dynamics}.csv"
+
+
 def load_expert_curve(env: str, dynamics: str, root: Path | None = None) -> pd.DataFrame:
-    return _read(_parse_expert_curve, experts_dir(root) / env / f"curve_{dynamics}.csv", REPRO_EXPERTS)
+    return _read(_parse_expert_curve, expert_curve_file(env, dynamics, root), REPRO_EXPERTS)
+
+
+def expert_curve_dynamics(env: str, root: Path | None = None) -> tuple[str, ...]:
+    """The dynamics to draw an expert curve for: the required ones (missing: reported by the loader) and each
+    optional one whose ``curve_<dynamics>.csv`` exists."""
+    return _present_dynamics(lambda d: expert_curve_file(env, d, root).exists())
 
 
 @_parser
@@ -364,7 +408,7 @@ def _array(file: Path, arrays: dict, key: str, kind: str, ndim: int, last: int |
 def _parse_gridworld_demos(file: Path) -> dict[str, dict[str, np.ndarray]]:
     arrays = _npz(file)
     demos = {}
-    for dyn in DYNAMICS:
+    for dyn in _present_dynamics(_npz_has(arrays)):
         walls = _array(file, arrays, f"{dyn}_walls", "b", 2)
         agent = _array(file, arrays, f"{dyn}_agent", "i", 3, 2).astype(np.int64)
         goals = _array(file, arrays, f"{dyn}_goals", "i", 3, 2).astype(np.int64)
@@ -381,7 +425,8 @@ def _parse_gridworld_demos(file: Path) -> dict[str, dict[str, np.ndarray]]:
 
 
 def load_gridworld_demos(root: Path | None = None) -> dict[str, dict[str, np.ndarray]]:
-    """{"train"|"test": {"walls", "agent", "goals"}} from ``experts/gridworld/trajectories.npz``."""
+    """{"train"|"val"|"test": {"walls", "agent", "goals"}} from ``experts/gridworld/trajectories.npz`` (val only
+    where the file has it), in contract order."""
     return _read(_parse_gridworld_demos, experts_dir(root) / "gridworld" / "trajectories.npz", REPRO_EXPERTS)
 
 
@@ -389,7 +434,7 @@ def load_gridworld_demos(root: Path | None = None) -> dict[str, dict[str, np.nda
 def _parse_pointmass_demos(file: Path) -> dict[str, dict[str, np.ndarray]]:
     arrays = _npz(file)
     demos = {}
-    for dyn in DYNAMICS:
+    for dyn in _present_dynamics(_npz_has(arrays)):
         xy = _array(file, arrays, f"{dyn}_xy", "f", 3, 2).astype(np.float64)
         goal = _array(file, arrays, f"{dyn}_goal", "f", 2, 2).astype(np.float64)
         obstacle = _array(file, arrays, f"{dyn}_obstacle", "f", 1, 3).astype(np.float64)
@@ -404,7 +449,8 @@ def _parse_pointmass_demos(file: Path) -> dict[str, dict[str, np.ndarray]]:
 
 
 def load_pointmass_demos(root: Path | None = None) -> dict[str, dict[str, np.ndarray]]:
-    """{"train"|"test": {"xy", "goal", "obstacle"}} from ``experts/pointmass/trajectories.npz``."""
+    """{"train"|"val"|"test": {"xy", "goal", "obstacle"}} from ``experts/pointmass/trajectories.npz`` (val only
+    where the file has it), in contract order."""
     return _read(_parse_pointmass_demos, experts_dir(root) / "pointmass" / "trajectories.npz", REPRO_EXPERTS)
 
 
@@ -434,14 +480,16 @@ def _float_map(file: Path, arrays: dict, key: str, shape: tuple[int, ...]) -> np
 def _parse_gridworld_rewards(file: Path) -> dict[str, np.ndarray]:
     arrays = _npz(file)
     goals = _array(file, arrays, "goals", "i", 2, 2).astype(np.int64)
-    walls = {dyn: _array(file, arrays, f"{dyn}_walls", "b", 2) for dyn in DYNAMICS}
+    present = _present_dynamics(_npz_has(arrays))
+    walls = {dyn: _array(file, arrays, f"{dyn}_walls", "b", 2) for dyn in present}
     shape = walls["train"].shape
-    if walls["test"].shape != shape:
-        raise MalformedResult(file, f"train_walls has shape {shape} but test_walls {walls['test'].shape}")
+    for dyn in present:
+        if walls[dyn].shape != shape:
+            raise MalformedResult(file, f"train_walls has shape {shape} but {dyn}_walls {walls[dyn].shape}")
     if goals.shape[0] != 2 or not ((goals >= 0) & (goals < shape)).all():
         raise MalformedResult(file, f"goals should be two (row, col) cells on the {shape[0]}x{shape[1]} grid")
-    maps = {"goals": goals, **{f"{dyn}_walls": walls[dyn] for dyn in DYNAMICS}}
-    for prefix in (*DYNAMICS, "true"):
+    maps = {"goals": goals, **{f"{dyn}_walls": walls[dyn] for dyn in present}}
+    for prefix in (*present, "true"):
         for stage in (0, 1):
             key = f"{prefix}_stage{stage}"
             maps[key] = _float_map(file, arrays, key, shape)
@@ -449,9 +497,15 @@ def _parse_gridworld_rewards(file: Path) -> dict[str, np.ndarray]:
 
 
 def load_gridworld_rewards(method: str, seed: int, root: Path | None = None) -> dict[str, np.ndarray]:
-    """``online/gridworld-<method>/reward_maps_seed<seed>.npz``: the arrays of the module docstring."""
+    """``online/gridworld-<method>/reward_maps_seed<seed>.npz``: the arrays of the module docstring (the val ones
+    only where the file has them; see :func:`reward_map_dynamics`)."""
     path = online_dir(root) / f"gridworld-{method}" / f"reward_maps_seed{seed}.npz"
     return _read(_parse_gridworld_rewards, path, repro_online("gridworld", method))
+
+
+def reward_map_dynamics(maps: dict[str, np.ndarray]) -> tuple[str, ...]:
+    """The dynamics a gridworld reward-map dict has maps for, in contract order."""
+    return tuple(d for d in DYNAMICS if f"{d}_walls" in maps)
 
 
 @_parser
@@ -510,14 +564,15 @@ def format_mean_se(mean: float, se: float) -> str:
 
 
 def final_numbers(rows: pd.DataFrame, env: str) -> pd.DataFrame:
-    """The end-of-training rows of ``env`` as :func:`mean_se_table`, ordered by method, then dynamics.
+    """The end-of-training rows of ``env`` as :func:`mean_se_table`, ordered by method, then dynamics (train, val,
+    test).
 
-    Train dynamics: stage "online"; test dynamics: stage "transfer" (methods evil, bc, airl); references:
-    stage "experts" (methods expert, random, both dynamics).
+    Train dynamics: stage "online"; validation and test dynamics: stage "transfer" (methods evil, bc, airl);
+    references: stage "experts" (methods expert, random, every dynamics).
     """
     learners = rows["method"].isin(ONLINE_METHODS) & (
         ((rows["stage"] == "online") & (rows["dynamics"] == "train"))
-        | ((rows["stage"] == "transfer") & (rows["dynamics"] == "test"))
+        | ((rows["stage"] == "transfer") & rows["dynamics"].isin(("val", "test")))
     )
     references = rows["method"].isin(REFERENCE_METHODS) & (rows["stage"] == "experts")
     table = mean_se_table(rows[(rows["env"] == env) & (learners | references)])

@@ -11,7 +11,8 @@ GOAL_COLOUR = "#f2b701"
 WALL_COLOUR = "#3b3b3b"
 FLOOR_COLOUR = "#eef0f3"
 OBSTACLE_COLOUR = "rgba(200, 60, 60, 0.35)"
-DYNAMICS_COLOURS = {"train": "#1f77b4", "test": "#d62728"}
+# train blue, validation (where choices are made) purple, test (reported only) red
+DYNAMICS_COLOURS = {"train": "#1f77b4", "val": "#9467bd", "test": "#d62728"}
 
 
 def _layout(fig: go.Figure, title: str, height: int) -> go.Figure:
@@ -146,8 +147,9 @@ def pointmass_figure(xy: np.ndarray, goals: np.ndarray, obstacle: np.ndarray, in
     return _layout(fig, title, 460)
 
 
-def curves_figure(curves: dict[str, pd.DataFrame], title: str) -> go.Figure:
-    """True return against environment steps, one line per dynamics (the keys of ``curves``)."""
+def curves_figure(curves: dict[str, pd.DataFrame], title: str, titles: dict[str, str] | None = None) -> go.Figure:
+    """True return against environment steps, one line per dynamics (the keys of ``curves``), named
+    ``"<titles[dynamics]> dynamics"`` (default: the key) and coloured by ``DYNAMICS_COLOURS``."""
     fig = go.Figure()
     for dynamics, frame in curves.items():
         fig.add_trace(
@@ -155,7 +157,7 @@ def curves_figure(curves: dict[str, pd.DataFrame], title: str) -> go.Figure:
                 x=frame["env_steps"],
                 y=frame["true_return"],
                 mode="lines+markers",
-                name=f"{dynamics} dynamics",
+                name=f"{(titles or {}).get(dynamics, dynamics)} dynamics",
                 line={"color": DYNAMICS_COLOURS.get(dynamics), "width": 2},
                 marker={"size": 4},
                 customdata=frame["update"],

@@ -1,4 +1,4 @@
-"""Try an EvIL config on some seeds without touching the pipeline's outputs: train, then judge on both dynamics.
+"""Try an EvIL config on some seeds without touching the pipeline's outputs: train, then judge on every dynamics.
 
     python benchmarks/evil_probe.py gridworld evil.gridworld.sigma=0.1 --seeds 1 3
     python benchmarks/evil_probe.py gridworld evil.gridworld.population=64 --seeds 1
@@ -6,7 +6,8 @@
 
 Trains EvIL (`evil.<env>` from params.yaml plus dotlist overrides) from `PRNGKey(seed)` exactly as stage
 `online@<env>-evil` does, then judges the final mean reward the pipeline's way (`pipeline.judge.judge_reward`:
-fresh PPO agents of `transfer.<env>`, `evaluation.episodes` episodes) on the train and on the test dynamics.
+fresh PPO agents of `transfer.<env>`, `evaluation.episodes` episodes) on the train, validation and test dynamics.
+Choose between configs on the validation numbers (`val_*`); the test ones are printed to be reported, not chosen on.
 Needs the demos of `dvc repro experts@<env>`. Prints one JSON line per seed: the ES mean's fitness every 5
 generations and at the end, the true reward's fitness at the last k, normalised returns and the test cross-entropy.
 """
@@ -52,7 +53,7 @@ def main() -> None:
         if args.save:
             save_reward(Path(args.save) / f"seed{seed}" / "reward", evil_.reward, params, env=args.env, seed=seed)
         judged = {}
-        for dyn in DYNAMICS:  # the keys of stages online (train) and transfer (test)
+        for dyn in DYNAMICS:  # the keys of stages online (train) and transfer (val, test)
             judged[dyn] = judge_reward(cfg, spec, spec.params(dyn), dyn, evil_.reward, params, judge_key(seed, dyn))
         fitness = hist["mean_fitness"]
         row = {
@@ -62,6 +63,8 @@ def main() -> None:
             "true_fitness": round(float(hist["true_fitness"][-1]), 3),
             "null_fitness": round(float(hist["null_fitness"][-1]), 3),
             "train_normalized_return": round(judged["train"]["normalized_return"], 3),
+            "val_normalized_return": round(judged["val"]["normalized_return"], 3),
+            "val_cross_entropy": round(judged["val"]["cross_entropy"], 3),
             "test_normalized_return": round(judged["test"]["normalized_return"], 3),
             "test_cross_entropy": round(judged["test"]["cross_entropy"], 3),
         }

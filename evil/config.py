@@ -37,6 +37,9 @@ class GridworldEnv:
     size: int = at_least(5, 3)
     test_wall_row: int = at_least(2, 0)
     test_door_col: int = at_least(1, 0)
+    # Validation layout (every choice is made on it; the test layout is only reported): another wall.
+    val_wall_row: int = at_least(3, 0)
+    val_door_col: int = at_least(3, 0)
 
 
 @dataclass(frozen=True)
@@ -48,17 +51,20 @@ class PointmassEnv:
     fixed_goal: bool = False
     goal_x: float = 0.7
     goal_y: float = 0.7
+    val_obstacle_theta: float = -0.785398  # validation dynamics: the obstacle mirrored below the diagonal
 
 
 @dataclass(frozen=True)
 class ReacherEnv:
     test_torque_scale: float = positive(10.0)
+    val_torque_scale: float = positive(5.0)  # validation dynamics (choices are made here, never on the test ones)
 
 
 @dataclass(frozen=True)
 class CartpoleEnv:
     train_gravity: float = positive(9.8)
     test_gravity: float = positive(19.6)
+    val_gravity: float = positive(14.7)  # validation dynamics
 
 
 @dataclass(frozen=True)
@@ -104,6 +110,9 @@ class DistillConfig:
     steps: int = at_least(100, 0)
     lr: float = positive(1e-3)
     l1: float = at_least(1e-4, 0.0)
+    # Algorithm 1 takes plain gradient steps (sgd): each step shrinks a weight the fit does not need by lr*l1. Adam
+    # moves every such weight ~lr per step whatever l1 is, so with it the L1 coefficient is nearly inert.
+    optimizer: str = one_of("adam", ("adam", "sgd"))
 
 
 @dataclass(frozen=True)
@@ -160,6 +169,20 @@ class EvilConfig:
     ppo: PPOConfig = field(default_factory=PPOConfig)
     eval_seeds: int = at_least(3, 1)  # PPO seeds averaged in every return check
     restarts: RestartConfig = field(default_factory=RestartConfig)
+    # pi0 of every inner loop: random weights, or "bc" (behavioural cloning on the training demos with EvIL's own
+    # PPO network, settings `bc`): members then start near the expert, so few PPO updates can tell rewards apart.
+    init_policy: str = one_of("random", ("random", "bc"))
+    bc: BCConfig = field(default_factory=BCConfig)
+    # Value-only PPO updates on each member's reward before its k updates: a fresh critic's advantages are noise
+    # that degrades a good pi0 (BC). Each costs one rollout: counted in inner_updates/env_steps like a PPO update.
+    critic_warmup: int = at_least(0, 0)
+    # Member's score on the demos. cross_entropy: -log pi(a|s) (the paper); for continuous actions also
+    # cross_entropy_fixed_std (Gaussian NLL with pi0's std: a member cannot win by widening its std) and
+    # action_mse (policy mean vs demo action). l1_lambda > 0 adds its L1 term to any of them.
+    fitness: str = one_of("cross_entropy", ("cross_entropy", "cross_entropy_fixed_std", "action_mse"))
+    # Observation statistics (ppo.normalize_obs only): "running" advances them in every PPO update; "demos" sets
+    # pi0's from the training demos and freezes them, so every member is scored under the statistics it trained with.
+    obs_stats: str = one_of("running", ("running", "demos"))
 
 
 @dataclass(frozen=True)
@@ -186,6 +209,9 @@ class TransferConfig:
     num_updates: int = at_least(100, 1)
     seeds: int = at_least(3, 1)  # PPO seeds averaged for every return check
     ppo: PPOConfig = field(default_factory=PPOConfig)
+    # One rule for every method's reward (`evil.transfer.judge_factor`): "true_mean_abs" rescales it to the env's
+    # own mean |r| over the train demos' transitions (factor recorded); "as_saved" judges it at its own scale.
+    reward_rule: str = one_of("true_mean_abs", ("true_mean_abs", "as_saved"))
 
 
 TransferEnvsConfig = per_env("TransferEnvsConfig", TransferConfig)

@@ -25,7 +25,8 @@ from pathlib import Path
 
 SCHEMA = 1
 
-DYNAMICS = ("train", "test")
+# train: what demos come from; val: where every hyperparameter choice is made; test: reported only.
+DYNAMICS = ("train", "val", "test")
 STAGES = ("experts", "online", "transfer", "underspecified", "gravity", "offline", "ablate", "shaping")
 ENVS = ("gridworld", "reacher", "pointmass", "cartpole")
 ONLINE_ENVS = ("gridworld", "reacher")  # the envs of stages online@ and transfer@

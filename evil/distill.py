@@ -1,9 +1,12 @@
 """L1-regularised supervised distillation of a learned reward (the step after every ES update in Algorithm 1).
 
-A fresh copy θᴰ, initialised at `init_params` (in EvIL: the new ES mean itself), is fitted by Adam to
+A fresh copy θᴰ, initialised at `init_params` (in EvIL: the new ES mean itself), is fitted by Adam or by plain
+(sub)gradient steps (`optimizer="sgd"`, Algorithm 1 as written) to
     mean_{s ∈ demo states} (R_target(s) − R_θᴰ(s))² + l1 · ‖θᴰ‖₁.
 Started at the target, the squared error is zero at first, so the L1 term shrinks the weights and the fit term
-only pulls back where the shrinkage changes the reward on the states the expert visits.
+only pulls back where the shrinkage changes the reward on the states the expert visits. With sgd a weight the fit
+does not need shrinks by exactly lr·l1 per step; Adam normalises the step, so such a weight moves by about lr per
+step whatever l1 is (L1 then only decides the direction, hardly the amount).
 """
 
 from __future__ import annotations
@@ -16,6 +19,8 @@ import optax
 from evil.demos import Demonstrations
 from evil.fitness import l1_norm
 from evil.rewards import LearnedReward
+
+OPTIMIZERS = {"adam": optax.adam, "sgd": optax.sgd}
 
 
 def demo_features(reward: LearnedReward, demos: Demonstrations) -> tuple[jax.Array, jax.Array]:
@@ -47,17 +52,21 @@ def distill(
     lr: float,
     l1: float,
     weights: jax.Array | None = None,
+    optimizer: str = "adam",
 ):
     """Fit θᴰ (from `init_params`) to `target_params` on `states` with an L1 penalty. Pure and jittable.
 
     `steps` is static (a `lax.scan` length); `lr` and `l1` may be traced. `weights` (default: all ones) weights
-    each row of `states`, so padded demo steps can be passed with weight 0. Returns `(params, info)` with
-    `l1_before` (‖init‖₁), `l1_after`, `mse` (weighted, on `states`, after) and `mse_before`.
+    each row of `states`, so padded demo steps can be passed with weight 0. `optimizer`: "adam" or "sgd" (static).
+    Returns `(params, info)` with `l1_before` (‖init‖₁), `l1_after`, `mse` (weighted, on `states`, after) and
+    `mse_before`.
     """
     states = jnp.asarray(states)
     weights = jnp.ones(states.shape[0]) if weights is None else jnp.asarray(weights, jnp.float32)
     target_params = jax.lax.stop_gradient(target_params)
-    tx = optax.adam(lr)
+    if optimizer not in OPTIMIZERS:
+        raise ValueError(f"unknown distillation optimizer {optimizer!r}; valid names: {list(OPTIMIZERS)}")
+    tx = OPTIMIZERS[optimizer](lr)
 
     def loss(params):
         return weighted_mse(reward, params, target_params, states, weights) + l1 * l1_norm(params)

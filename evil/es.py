@@ -12,6 +12,10 @@ Its host runner (chunks, restarts, checkpoints, resume, progress) is `evil.runne
   `min(inner.start + generation // inner.every, inner.max)`; it is traced, so a growing inner loop never recompiles.
 * Randomness depends only on (run key, generation index): generation g uses `fold_in(key, g)`. Pass the same run
   key to every call.
+* Options (`EvilConfig`): `init_policy` "random" | "bc" (π₀ a BC fit on the training demos, `make_bc(cfg.bc, ...)`,
+  key from the init key); `critic_warmup` N (each inner loop first runs N value-only PPO updates on its reward);
+  `fitness` "cross_entropy" | "cross_entropy_fixed_std" | "action_mse" (`evil.fitness.select_fitness`, π₀'s log-std
+  reaches it as `data["log_std"]`); `obs_stats` "running" | "demos" (π₀'s statistics from the demos, then frozen).
 * Diagnostics per generation (same training key, inner-loop length and π₀ as the population): the fitness of the
   ES mean's reward and of the TRUE reward (the bound on what that many PPO updates can reach), and their agents'
   true return; the fitness of the null reward R = 0: can the fitness tell the true reward from no reward at this
@@ -19,7 +23,8 @@ Its host runner (chunks, restarts, checkpoints, resume, progress) is `evil.runne
 
 Metrics row per generation: `generation`, `k`, `fitness` (per member), `fitness_mean/min/max`, `l1_before` /
 `l1_after` (‖θ_reward‖₁ of the new mean before / after distillation), `distill_mse`, `inner_updates` (cumulative
-PPO updates), `env_steps` (cumulative, float32; exact int64 from `train_evil`); with diagnostics `mean_fitness`,
+rollouts of `ppo.steps_per_update` env steps: each inner loop's k PPO updates + `critic_warmup` warm-up updates),
+`env_steps` (cumulative, float32; exact int64 from `train_evil`); with diagnostics `mean_fitness`,
 `mean_true_return`, `true_fitness`, `true_reward_return`, `null_fitness` (the fitnesses use the members' fitness
 function, with the mean's genome, its reward zeroed for the null); with warm starts `warm_started`. True returns
 are the last finished-episode average PPO saw.
@@ -39,11 +44,13 @@ from evosax.algorithms import CMA_ES, SNES, Open_ES, Sep_CMA_ES, xNES
 from jax.flatten_util import ravel_pytree
 
 from evil import sharding
+from evil.baselines.bc import make_bc
 from evil.config import STRATEGIES, EvilConfig
 from evil.demos import Demonstrations
 from evil.distill import demo_features, distill
 from evil.envs import EnvSpec
-from evil.fitness import FitnessFn, bc_cross_entropy, cross_entropy_plus_l1, l1_norm
+from evil.fitness import FitnessFn, l1_norm, select_fitness
+from evil.obs_stats import masked_stats
 from evil.ppo import Agent, init_agent, make_policy, make_train
 from evil.rewards import LearnedReward
 
@@ -56,8 +63,7 @@ class EvilState:
     inner_updates: jax.Array  # int32: PPO updates run so far (population + diagnostics + warm starts)
 
 
-def identity_env_params(genome, base_env_params):
-    """Default hook: the genome holds no environment parameters."""
+def identity_env_params(genome, base_env_params):  # the default hook: the genome holds no environment parameters
     return base_env_params
 
 
@@ -133,25 +139,26 @@ class Evil:
             )
         if cfg.population % 2:
             raise ValueError(f"population must be even (antithetic pairs), got {cfg.population}")
-        self.cfg = cfg
-        self.spec = spec
-        self.ppo = cfg.ppo
-        self.diagnostics = diagnostics
-        self.genome_to_env_params = genome_to_env_params
+        if cfg.obs_stats == "demos" and not cfg.ppo.normalize_obs:
+            raise ValueError("evil.obs_stats='demos' sets statistics that only ppo.normalize_obs: true uses")
+        self.cfg, self.spec, self.ppo = cfg, spec, cfg.ppo
+        self.diagnostics, self.genome_to_env_params = diagnostics, genome_to_env_params
         self.reward: LearnedReward = cfg.reward.build(spec)
         self.policy = make_policy(self.ppo, spec.action_dim, spec.discrete)
-        if fitness_fn is None:
-            fitness_fn = cross_entropy_plus_l1(cfg.l1_lambda) if cfg.l1_lambda > 0 else bc_cross_entropy
-        self.fitness_fn = fitness_fn
+        self.fitness_fn = fitness_fn or select_fitness(cfg.fitness, cfg.l1_lambda, spec.discrete)
         self._init_genome = init_genome or (lambda key: {"reward": self.reward.init(key)})
         template = jax.eval_shape(self._init_genome, jax.random.PRNGKey(0))
         if "reward" not in template:
             raise ValueError(f"the genome must have a 'reward' entry, got keys {sorted(template)}")
         solution = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), template)
         self.strategy, self.es_params = make_strategy(cfg.strategy, cfg.population, solution, cfg.sigma, cfg.lr)
-        self.train = make_train(self.ppo, spec.env, self.reward, max_updates=cfg.inner.max)
+        inner = dict(
+            max_updates=cfg.inner.max, critic_warmup=cfg.critic_warmup, freeze_obs_stats=cfg.obs_stats == "demos"
+        )
+        self.train = make_train(self.ppo, spec.env, self.reward, **inner)
         # The diagnostics' true-reward agent trains in the population's vmapped call: reward params (θ, use_true).
-        self._train_or_true = make_train(self.ppo, spec.env, self.reward, max_updates=cfg.inner.max, or_true=True)
+        self._train_or_true = make_train(self.ppo, spec.env, self.reward, or_true=True, **inner)
+        self._bc = make_bc(cfg.bc, self.ppo, spec) if cfg.init_policy == "bc" else None
         features, weights = demo_features(self.reward, demos)
         # Demonstrations and env params are jit arguments, not constants baked into the program.
         self._data = {k: jnp.asarray(getattr(demos, k)) for k in ("obs", "actions", "next_obs", "mask")}
@@ -167,7 +174,7 @@ class Evil:
     def row_shapes(self) -> dict:
         """Shape and dtype of every entry of one generation's metrics row (traced once, nothing run)."""
         key = jax.random.PRNGKey(0)
-        return jax.eval_shape(self._step, jax.eval_shape(self._init, key), key, self._data)[1]
+        return jax.eval_shape(self._step, jax.eval_shape(self._init, key, self._data), key, self._data)[1]
 
     def inner_updates_at(self, generation) -> jax.Array:
         """PPO updates per inner loop at a (traced) generation index."""
@@ -193,23 +200,31 @@ class Evil:
         """A state read back from a file (numpy leaves), on the devices with the types a computed one has."""
         return _strong(sharding.replicate(state))
 
-    def _init(self, key):
+    def _init(self, key, data):
         k_genome, k_pi0, k_es = jax.random.split(key, 3)
         genome = self._init_genome(k_genome)
         es_state = self.strategy.init(k_es, genome, self.es_params)
-        spec = self.spec
-        pi0 = init_agent(self.ppo, k_pi0, spec.obs_dim, spec.action_dim, spec.discrete)
+        pi0 = init_agent(self.ppo, k_pi0, self.spec.obs_dim, self.spec.action_dim, self.spec.discrete)
+        if self._bc is not None:  # BC's own obs statistics (its train split's) are kept: π₀ is the BC fit exactly
+            obs, actions, next_obs, mask = (data[k] for k in ("obs", "actions", "next_obs", "mask"))
+            demos = Demonstrations(obs, actions, next_obs, rewards=jnp.zeros(mask.shape), mask=mask)
+            pi0 = self._bc(jax.random.split(k_pi0)[1], demos)[0]
+        elif self.cfg.obs_stats == "demos":
+            flat = lambda x: x.reshape((-1,) + x.shape[2:])
+            pi0 = pi0.replace(obs_stats=masked_stats(flat(data["obs"]), flat(data["mask"])))
         zero = jnp.asarray(0, jnp.int32)
         return _strong(EvilState(es_state=es_state, pi0=pi0, generation=zero, inner_updates=zero))
 
     def init(self, key: jax.Array) -> EvilState:
-        return self.restore(self._init_jit(key))  # placed as generations return it: one program for all
+        return self.restore(self._init_jit(key, self._data))  # placed as generations return it: one program for all
 
     def _member(self, genome, train_key, num_inner, pi0, data):
         """Train from π₀ on one genome's reward (and env params), return (fitness, true return of the agent).
         `genome` may be a pair (genome, use_true): where use_true, the agent trains on the env's own reward."""
         genome, use_true = genome if isinstance(genome, tuple) else (genome, None)
         env_params = self.genome_to_env_params(genome, data["env_params"])
+        if not self.spec.discrete:  # π₀'s log-std, for the fixed-std fitness
+            data = {**data, "log_std": pi0.params["params"]["log_std"]}
         if use_true is None:
             ts, m = self.train(train_key, genome["reward"], env_params, num_inner, pi0)
         else:
@@ -229,10 +244,8 @@ class Evil:
         if not (d.enabled and d.steps > 0):
             return genome, dict(l1_before=l1_before, l1_after=l1_before, distill_mse=jnp.asarray(0.0))
         # Algorithm 1: a fresh copy initialised at the new mean, fitted to the new mean with an L1 penalty.
-        reward = genome["reward"]
-        params, info = distill(
-            self.reward, reward, reward, data["features"], d.steps, d.lr, d.l1, weights=data["feature_weights"]
-        )
+        reward, w = genome["reward"], data["feature_weights"]
+        params, info = distill(self.reward, reward, reward, data["features"], d.steps, d.lr, d.l1, w, d.optimizer)
         stats = dict(l1_before=info["l1_before"], l1_after=info["l1_after"], distill_mse=info["mse"])
         return {**genome, "reward": params}, stats
 
@@ -273,26 +286,20 @@ class Evil:
         new_mean, dstats = self._distill_mean(self.strategy.get_mean(es_state), data)
         es_state = self._with_mean(es_state, new_mean)
 
-        updates = pop_size * num_inner
-        row = dict(
-            generation=g,
-            k=num_inner,
-            fitness=fitness,
-            fitness_mean=jnp.mean(fitness),
-            fitness_min=jnp.min(fitness),
-            fitness_max=jnp.max(fitness),
-            **dstats,
-        )
+        cost = num_inner + self.cfg.critic_warmup  # rollouts per inner loop
+        updates = pop_size * cost
+        row = dict(generation=g, k=num_inner, fitness=fitness, fitness_mean=jnp.mean(fitness))
+        row.update(fitness_min=jnp.min(fitness), fitness_max=jnp.max(fitness), **dstats)
         if self.diagnostics:
             fit, ret = fit_all[pop_size:], ret_all[pop_size:]
             row.update(mean_fitness=fit[0], mean_true_return=ret[0], true_fitness=fit[1], true_reward_return=ret[1])
             row.update(null_fitness=fit[2])
-            updates = updates + 3 * num_inner
+            updates = updates + 3 * cost
 
         pi0 = state.pi0
         if self.cfg.warm_start_every > 0:
             pi0, due = self._warm_start(pi0, g, new_mean, k_warm, num_inner, data)
-            updates = updates + jnp.where(due, num_inner, 0)
+            updates = updates + jnp.where(due, cost, 0)
             row["warm_started"] = due
         inner_updates = state.inner_updates + updates
         row.update(
@@ -337,7 +344,7 @@ class Evil:
 def make_evil(cfg: EvilConfig, spec: EnvSpec, demos: Demonstrations, env_params=None, **options) -> Evil:
     """Build EvIL for `spec` (trained on `env_params`, default `spec.train_params`) from `demos`.
 
-    `options` are `Evil`'s keywords: `fitness_fn` (default BC cross-entropy, or CE + `cfg.l1_lambda`·‖θ‖₁ when
-    that is > 0), `init_genome`, `genome_to_env_params`, `diagnostics`.
+    `options` are `Evil`'s keywords: `fitness_fn` (default `select_fitness(cfg.fitness, cfg.l1_lambda)`: `fitness`,
+    + `l1_lambda`·‖θ‖₁ when that is > 0), `init_genome`, `genome_to_env_params`, `diagnostics`.
     """
     return Evil(cfg, spec, demos, env_params, **options)

@@ -1,20 +1,21 @@
 """The one PPO (PureJaxRL style) for discrete and continuous actions.
 
-`make_train(cfg, env, reward_fn, max_updates)` returns a pure
-`train(key, reward_params, env_params, num_updates, init=None) -> (TrainState, metrics)`:
+`make_train(cfg, env, reward_fn, max_updates)` -> pure `train(key, reward_params, env_params, num_updates, init=None)`:
 
-* the reward is an argument: `reward_fn(reward_params, obs, action, next_obs) -> scalar`; `reward_fn=None`
-  trains on the environment's own reward (then `reward_params` is ignored and may be None); with `or_true=True`
-  `reward_params` is `(params, use_true)` and a `use_true` agent trains on the env's own reward instead, so agents
-  on learned and on true rewards share one vmapped program (EvIL's diagnostics);
+* the reward is an argument: `reward_fn(reward_params, obs, action, next_obs) -> scalar`; `reward_fn=None` trains
+  on the env's own reward (`reward_params` ignored, may be None); with `or_true=True` `reward_params` is `(params,
+  use_true)`: a `use_true` agent trains on the env's reward, so learned and true share one vmapped program;
 * `env_params` is traced, so one compiled call vmaps over environments with different physics;
 * `num_updates` is traced (a `fori_loop` bound), so a growing inner loop never recompiles. Per-update metrics
   are written into arrays of static length `max_updates` (NaN past `num_updates`);
-* `init` warm-starts from a given `Agent` (policy/value weights + observation statistics); the optimiser and the
-  environments start fresh.
+* `init` warm-starts from an `Agent` (policy/value weights + obs statistics); the optimiser and the envs start fresh;
+* `critic_warmup=N`: a fresh start first runs N value-only updates (a PPO update's rollout and epochs minimising the
+  critic's loss alone, on an Adam of its own; policy weights and obs statistics exactly unchanged); their env steps
+  count in the metrics' `env_steps`. `freeze_obs_stats=True`: the obs statistics never change (set beforehand).
 
-Bootstrapping follows gymnax 1.0: `terminated` cuts the return (value 0 after a true terminal), `truncated`
-(the time limit) bootstraps from the value of the real final observation, not of the auto-reset one.
+With `normalize_obs` an update adds its rollout to the statistics BEFORE its gradient steps (old log-probs recomputed
+under them), so the agent carries the statistics its last step used. Bootstrapping (gymnax 1.0): `terminated` cuts
+the return, `truncated` (time limit) bootstraps from the value of the real final observation, not the reset one.
 """
 
 import functools
@@ -29,6 +30,7 @@ import jax.numpy as jnp
 import optax
 
 from evil.networks import ACTIVATIONS, ActorCritic
+from evil.obs_stats import RunningStats
 from evil.schema import at_least, one_of, positive, unit
 
 RewardFn = Callable[[Any, jax.Array, jax.Array, jax.Array], jax.Array]
@@ -63,31 +65,6 @@ class PPOConfig:
 
 
 @flax.struct.dataclass
-class RunningStats:
-    """Running mean/variance of observations (parallel Welford update)."""
-
-    mean: jax.Array
-    var: jax.Array
-    count: jax.Array
-
-    @classmethod
-    def create(cls, obs_dim: int) -> "RunningStats":
-        return cls(jnp.zeros(obs_dim), jnp.ones(obs_dim), jnp.asarray(1e-4))
-
-    def update(self, batch: jax.Array) -> "RunningStats":
-        batch = batch.reshape(-1, batch.shape[-1])
-        b_mean, b_var, b_count = batch.mean(0), batch.var(0), batch.shape[0]
-        delta = b_mean - self.mean
-        total = self.count + b_count
-        mean = self.mean + delta * b_count / total
-        m2 = self.var * self.count + b_var * b_count + delta**2 * self.count * b_count / total
-        return RunningStats(mean, m2 / total, total)
-
-    def normalize(self, obs: jax.Array) -> jax.Array:
-        return jnp.clip((obs - self.mean) / jnp.sqrt(self.var + 1e-8), -10.0, 10.0)
-
-
-@flax.struct.dataclass
 class Agent:
     """Everything needed to act: network weights and the observation statistics they were trained with."""
 
@@ -108,21 +85,13 @@ class TrainState:
 
 
 def make_network(cfg: PPOConfig, action_dim: int, discrete: bool) -> ActorCritic:
-    return ActorCritic(
-        action_dim=action_dim,
-        discrete=discrete,
-        hidden=(cfg.hidden,) * cfg.layers,
-        activation=cfg.activation,
-        init_log_std=cfg.init_log_std,
-    )
+    return ActorCritic(action_dim, discrete, (cfg.hidden,) * cfg.layers, cfg.activation, cfg.init_log_std)
 
 
 def env_action_info(env, env_params) -> tuple[int, bool]:
     """(action_dim, discrete) from a gymnax env's action space."""
     space = env.action_space(env_params)
-    if hasattr(space, "n"):
-        return int(space.n), True
-    return int(space.shape[0]), False
+    return (int(space.n), True) if hasattr(space, "n") else (int(space.shape[0]), False)
 
 
 def make_policy(cfg: PPOConfig, action_dim: int, discrete: bool):
@@ -184,23 +153,23 @@ def gae(traj: Transition, last_value: jax.Array, gamma: float, gae_lambda: float
     not_done = 1.0 - traj.done.astype(jnp.float32)
 
     def back(adv, x):
-        delta, nd = x
-        adv = delta + gamma * gae_lambda * nd * adv
+        adv = x[0] + gamma * gae_lambda * x[1] * adv  # x: (delta, not done)
         return adv, adv
 
     _, adv = jax.lax.scan(back, jnp.zeros_like(last_value), (deltas, not_done), reverse=True)
     return adv, adv + traj.value
 
 
-def ppo_loss(cfg: PPOConfig, dist: distrax.Distribution, value: jax.Array, batch: Batch) -> tuple[jax.Array, jax.Array]:
-    """(loss, entropy) of policy `dist` and `value` on `batch`: clipped surrogate + clipped value loss - entropy."""
+def ppo_loss(cfg: PPOConfig, dist: distrax.Distribution, value: jax.Array, batch: Batch, value_only=False):
+    """(loss, entropy) of policy `dist` and `value` on `batch`: clipped surrogate + clipped value loss - entropy.
+    `value_only` (the critic warm-up): the value term alone."""
     ratio = jnp.exp(dist.log_prob(batch.action) - batch.log_prob)
     adv = (batch.adv - batch.adv.mean()) / (batch.adv.std() + 1e-8)
     pg = -jnp.minimum(ratio * adv, jnp.clip(ratio, 1 - cfg.clip_eps, 1 + cfg.clip_eps) * adv).mean()
     v_clipped = batch.value + jnp.clip(value - batch.value, -cfg.clip_eps, cfg.clip_eps)
     v_loss = 0.5 * jnp.maximum((value - batch.target) ** 2, (v_clipped - batch.target) ** 2).mean()
     entropy = dist.entropy().mean()
-    return pg + cfg.vf_coef * v_loss - cfg.ent_coef * entropy, entropy
+    return (cfg.vf_coef * v_loss if value_only else pg + cfg.vf_coef * v_loss - cfg.ent_coef * entropy), entropy
 
 
 @dataclass(frozen=True)
@@ -214,33 +183,34 @@ class _Setup:
     network: ActorCritic
     discrete: bool
     max_updates: int
+    critic_warmup: int = 0
+    freeze_obs_stats: bool = False
 
     def act(self, agent: Agent, obs: jax.Array):
         """(policy distribution, value) of `agent` at raw observations."""
         return self.network.apply(agent.params, agent.obs_stats.normalize(obs) if self.cfg.normalize_obs else obs)
 
     def optimizer(self, num_updates) -> optax.GradientTransformation:
+        """PPO's optimiser; `num_updates=None` (the critic warm-up): never annealed."""
         cfg, lr = self.cfg, self.cfg.lr
-        if cfg.anneal_lr:
+        if cfg.anneal_lr and num_updates is not None:
             total = num_updates * cfg.update_epochs * cfg.num_minibatches
             lr = lambda count: cfg.lr * jnp.maximum(1.0 - count / total, 0.0)
         return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(lr, eps=1e-5))
 
     def empty_metrics(self) -> dict:
-        nan = jnp.full(self.max_updates, jnp.nan)
-        zeros = jnp.zeros(self.max_updates, jnp.int32)
+        nan, zeros = jnp.full(self.max_updates, jnp.nan), jnp.zeros(self.max_updates, jnp.int32)
         return dict(true_return=nan, learned_return=nan, mean_reward=nan, entropy=nan, episodes=zeros, env_steps=zeros)
 
 
 def _fresh_state(s: _Setup, key, env_params, agent: Agent | None, tx) -> TrainState:
     """A new run: fresh envs and optimiser; a fresh agent unless one is given (a warm start)."""
-    cfg = s.cfg
     key, k_init, k_reset = jax.random.split(key, 3)
     if agent is None:
         obs_dim = int(s.env.observation_space(s.env.default_params).shape[0])
-        agent = init_agent(cfg, k_init, obs_dim, s.network.action_dim, s.discrete)
-    obs, env_state = jax.vmap(s.env.reset, in_axes=(0, None))(jax.random.split(k_reset, cfg.num_envs), env_params)
-    zeros = jnp.zeros(cfg.num_envs)
+        agent = init_agent(s.cfg, k_init, obs_dim, s.network.action_dim, s.discrete)
+    obs, env_state = jax.vmap(s.env.reset, in_axes=(0, None))(jax.random.split(k_reset, s.cfg.num_envs), env_params)
+    zeros = jnp.zeros(s.cfg.num_envs)
     return TrainState(agent, tx.init(agent.params), env_state, obs, zeros, zeros, jnp.asarray(0, jnp.int32), key)
 
 
@@ -260,8 +230,7 @@ def _rollout_step(s: _Setup, reward_params, env_params, state: TrainState, _) ->
         learned = jax.vmap(s.reward_fn, in_axes=(None, 0, 0, 0))(params, state.obs, action, final_obs)
         reward = jnp.where(use_true, true_r, learned)  # exact either way: a select, not a blend
     done = jnp.logical_or(term, trunc)
-    ep_true = state.ep_true + true_r
-    ep_learned = state.ep_learned + reward
+    ep_true, ep_learned = state.ep_true + true_r, state.ep_learned + reward
     # Value of the real final observation, used to bootstrap through time-limit truncation.
     _, final_value = s.act(state.agent, final_obs)
     done_returns = jnp.where(done, ep_true, 0.0), jnp.where(done, ep_learned, 0.0)
@@ -271,39 +240,36 @@ def _rollout_step(s: _Setup, reward_params, env_params, state: TrainState, _) ->
     return state, transition
 
 
-def _minibatch_update(s: _Setup, tx, stats: RunningStats, carry, batch: Batch):
-    """One gradient step on one minibatch -> ((params, opt_state), entropy)."""
+def _minibatch_update(s: _Setup, tx, stats: RunningStats, value_only: bool, carry, batch: Batch):
+    """One gradient step -> ((params, opt_state), entropy); `value_only`: on the critic's loss and weights alone."""
     params, opt_state = carry
-    loss_fn = lambda params: ppo_loss(s.cfg, *s.act(Agent(params, stats), batch.obs), batch)
-    (_, entropy), grads = jax.value_and_grad(loss_fn, has_aux=True)(params)
-    updates, opt_state = tx.update(grads, opt_state, params)
-    return (optax.apply_updates(params, updates), opt_state), entropy
+    fit = params["params"]["critic"] if value_only else params
+    full = lambda fit: {**params, "params": {**params["params"], "critic": fit}} if value_only else fit
+    loss_fn = lambda fit: ppo_loss(s.cfg, *s.act(Agent(full(fit), stats), batch.obs), batch, value_only)
+    (_, entropy), grads = jax.value_and_grad(loss_fn, has_aux=True)(fit)
+    updates, opt_state = tx.update(grads, opt_state, fit)
+    return (full(optax.apply_updates(fit, updates)), opt_state), entropy
 
 
-def _update_epoch(s: _Setup, tx, stats: RunningStats, flat: Batch, carry, key):
+def _update_epoch(s: _Setup, tx, stats: RunningStats, value_only: bool, flat: Batch, carry, key):
     """One pass over the rollout in shuffled minibatches -> ((params, opt_state), entropy per minibatch)."""
-    cfg = s.cfg
-    perm = jax.random.permutation(key, cfg.num_envs * cfg.num_steps)
-    size = cfg.num_envs * cfg.num_steps // cfg.num_minibatches
-    batches = jax.tree.map(lambda x: x[perm].reshape((cfg.num_minibatches, size) + x.shape[1:]), flat)
-    return jax.lax.scan(functools.partial(_minibatch_update, s, tx, stats), carry, batches)
+    n, m = s.cfg.steps_per_update, s.cfg.num_minibatches
+    perm = jax.random.permutation(key, n)
+    batches = jax.tree.map(lambda x: x[perm].reshape((m, n // m) + x.shape[1:]), flat)
+    return jax.lax.scan(functools.partial(_minibatch_update, s, tx, stats, value_only), carry, batches)
 
 
 def _metrics_row(s: _Setup, traj: Transition, entropy, i) -> dict:
     n_done = traj.done.sum()
     per_episode = lambda total: jnp.where(n_done > 0, total.sum() / jnp.maximum(n_done, 1), jnp.nan)
-    return dict(
-        true_return=per_episode(traj.done_true),
-        learned_return=per_episode(traj.done_learned),
-        mean_reward=traj.reward.mean(),
-        entropy=entropy.mean(),
-        episodes=n_done,
-        env_steps=(i + 1) * s.cfg.steps_per_update,
-    )
+    steps = (s.critic_warmup + i + 1) * s.cfg.steps_per_update  # the critic warm-up's rollouts included
+    row = dict(true_return=per_episode(traj.done_true), learned_return=per_episode(traj.done_learned))
+    return row | dict(mean_reward=traj.reward.mean(), entropy=entropy.mean(), episodes=n_done, env_steps=steps)
 
 
-def _update(s: _Setup, tx, reward_params, env_params, i, carry):
-    """PPO update `i`: a rollout, GAE, `update_epochs` epochs of minibatch steps; its metrics go to row `i`."""
+def _update(s: _Setup, tx, reward_params, env_params, i, carry, value_only=False):
+    """PPO update `i`: a rollout, GAE, `update_epochs` epochs of minibatch steps; its metrics go to row `i`.
+    `value_only`: a critic warm-up step (`state.opt_state` is then the critic's; obs statistics stay)."""
     cfg = s.cfg
     state, metrics = carry
     rollout_step = functools.partial(_rollout_step, s, reward_params, env_params)
@@ -313,24 +279,31 @@ def _update(s: _Setup, tx, reward_params, env_params, i, carry):
     flat = Batch(traj.obs, traj.action, traj.log_prob, traj.value, adv, target)
     flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), flat)
     key, k_epochs = jax.random.split(state.key)
+    # Statistics advance BEFORE the gradient steps; the ratio's old log-probs and the value clip's centre follow them.
+    update_stats = cfg.normalize_obs and not (s.freeze_obs_stats or value_only)
+    stats = state.agent.obs_stats.update(traj.obs) if update_stats else state.agent.obs_stats
+    if update_stats:
+        dist, value = s.act(Agent(state.agent.params, stats), flat.obs)
+        flat = flat.replace(log_prob=dist.log_prob(flat.action), value=value)
     (params, opt_state), entropy = jax.lax.scan(
-        functools.partial(_update_epoch, s, tx, state.agent.obs_stats, flat),
+        functools.partial(_update_epoch, s, tx, stats, value_only, flat),
         (state.agent.params, state.opt_state),
         jax.random.split(k_epochs, cfg.update_epochs),
     )
-    # Statistics advance only after the update, so old and new log-probs use the same normalisation.
-    stats = state.agent.obs_stats.update(traj.obs) if cfg.normalize_obs else state.agent.obs_stats
     state = state.replace(agent=Agent(params, stats), opt_state=opt_state, key=key, update=state.update + 1)
     metrics = jax.tree.map(lambda buf, x: buf.at[i].set(x), metrics, _metrics_row(s, traj, entropy, i))
     return state, metrics
 
 
-def make_train(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, max_updates: int = 100, or_true=False):
+def make_train(
+    cfg: PPOConfig, env, reward_fn=None, max_updates=100, or_true=False, critic_warmup=0, freeze_obs_stats=False
+):
     """Build the pure train function (see module docstring). `env` is a gymnax Environment."""
     if (n := cfg.num_envs * cfg.num_steps) % cfg.num_minibatches:
         raise ValueError(f"num_envs*num_steps={n} is not divisible by num_minibatches={cfg.num_minibatches}")
     action_dim, discrete = env_action_info(env, env.default_params)
-    s = _Setup(cfg, env, reward_fn, or_true, make_network(cfg, action_dim, discrete), discrete, max_updates)
+    network = make_network(cfg, action_dim, discrete)
+    s = _Setup(cfg, env, reward_fn, or_true, network, discrete, max_updates, int(critic_warmup), freeze_obs_stats)
 
     def train(key, reward_params, env_params, num_updates, init: Agent | TrainState | None = None, horizon=None):
         """`init`: None (fresh agent), an `Agent` (warm start: fresh optimiser and envs), or a `TrainState`
@@ -338,12 +311,19 @@ def make_train(cfg: PPOConfig, env, reward_fn: RewardFn | None = None, max_updat
         `horizon`: the update count the learning-rate annealing runs over (default `num_updates`)."""
         num_updates = jnp.asarray(num_updates, jnp.int32)
         tx = s.optimizer(num_updates if horizon is None else jnp.asarray(horizon, jnp.int32))
-        state = init if isinstance(init, TrainState) else _fresh_state(s, key, env_params, init, tx)
+        if not isinstance(init, TrainState):  # a fresh start (a continuation was warmed up in its first chunk)
+            init = _fresh_state(s, key, env_params, init, tx)
+            if critic_warmup:  # value-only updates on an Adam of the critic's own; PPO's optimiser stays fresh
+                warm_tx = s.optimizer(None)
+                warm = init.replace(opt_state=warm_tx.init(init.agent.params["params"]["critic"]))
+                warm_up = functools.partial(_update, s, warm_tx, reward_params, env_params, value_only=True)
+                warm = jax.lax.fori_loop(0, s.critic_warmup, warm_up, (warm, s.empty_metrics()))[0]
+                init = warm.replace(opt_state=init.opt_state, update=init.update)
         last = jnp.minimum(num_updates, max_updates)
         update = functools.partial(_update, s, tx, reward_params, env_params)
-        return jax.lax.fori_loop(state.update, last, update, (state, s.empty_metrics()))
+        return jax.lax.fori_loop(init.update, last, update, (init, s.empty_metrics()))
 
-    # For chunked host loops: the starting state and the empty metrics, without tracing a whole training.
+    # For chunked host loops: the starting state (no critic warm-up) and the empty metrics, without a training.
     train.init_state = lambda key, env_params, agent=None: _fresh_state(s, key, env_params, agent, s.optimizer(1))
     train.empty_metrics = s.empty_metrics
     return train

@@ -17,6 +17,7 @@ import argparse
 import dataclasses
 import functools
 import sys
+from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
@@ -29,6 +30,38 @@ from evil.evaluate import cross_entropy, episode_returns, normalized_return, ran
 from evil.ppo import PPOConfig, make_policy, make_train
 
 TRUE_REWARD = "true"  # `--reward true`: the environment's own reward
+
+
+@dataclasses.dataclass(frozen=True)
+class Rescaled:
+    """`reward_fn` times a positive factor that is part of the params, `(reward_params, factor)`: every factor
+    shares one compiled judge (a factor baked into the function would compile a program per reward)."""
+
+    reward_fn: Callable
+
+    def __call__(self, params, obs, action, next_obs):
+        reward_params, factor = params
+        return factor * self.reward_fn(reward_params, obs, action, next_obs)
+
+
+def mean_abs_reward(reward_fn, reward_params, demos: Demonstrations) -> float:
+    """Mean |r| of `reward_fn` over the demonstrations' valid transitions (`reward_fn=None`: the recorded reward)."""
+    mask = jnp.asarray(demos.mask, jnp.float32)
+    if reward_fn is None:
+        r = jnp.asarray(demos.rewards)
+    else:
+        r = jax.vmap(jax.vmap(lambda o, a, n: reward_fn(reward_params, o, a, n)))(
+            jnp.asarray(demos.obs), jnp.asarray(demos.actions), jnp.asarray(demos.next_obs)
+        )
+    return float((jnp.abs(r) * mask).sum() / jnp.maximum(mask.sum(), 1.0))
+
+
+def judge_factor(reward_fn, reward_params, demos: Demonstrations) -> float:
+    """The judge's one rule for every method: the positive factor c that gives c·r the environment's own mean |r|
+    over the expert's transitions. A positive factor keeps the optimal policy; what it fixes is the size of the
+    returns the judge's PPO must fit (its value loss is clipped, so size matters). 1 for a reward that is ~0 there."""
+    target, level = mean_abs_reward(None, None, demos), mean_abs_reward(reward_fn, reward_params, demos)
+    return target / level if level > 1e-8 and target > 0 else 1.0
 
 
 @functools.cache
@@ -151,6 +184,17 @@ def main(argv: list[str] | None = None) -> None:
     updates = args.updates or tcfg.num_updates
     key = jax.random.PRNGKey(args.seed)
     k_train, k_eval, k_rand = jax.random.split(key, 3)
+    if reward is not None and tcfg.reward_rule == "true_mean_abs":  # the pipeline judge's rule, when it can apply
+        from pathlib import Path
+
+        from evil.demos import load_demos
+
+        stem = Path("data/experts") / args.env / "train_demos"
+        factor = 1.0
+        if stem.with_suffix(".npz").exists():
+            factor = judge_factor(reward, reward_params, load_demos(stem, env=args.env))
+        print(f"judge's reward factor ({tcfg.reward_rule} over {stem}): {factor:.4g}")
+        reward, reward_params = Rescaled(reward), (reward_params, jnp.asarray(factor, jnp.float32))
     agents, _ = train_on_reward(spec, env_params, reward, reward_params, ppo_cfg, updates, k_train, args.seeds)
     returns, ces = evaluate_agents(spec, env_params, ppo_cfg, agents, k_eval, args.episodes, demos)
     r_rand = random_return(spec, env_params, k_rand, args.episodes)

@@ -7,6 +7,7 @@ evidence add their claims to `CLAIMS`.
 
 from __future__ import annotations
 
+import csv
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -55,7 +56,11 @@ def _expert_vs_oracle(env: str, min_return: float, max_steps: float | None):
         if m is None:
             return NOT_RUN, f"results/experts/{env}/metrics.json is missing: run `dvc repro experts@{env}`"
         ok, parts = True, []
-        for dyn in ("train", "test"):
+        for dyn in ("train", "val", "test"):
+            if dyn not in m:
+                ok = False
+                parts.append(f"{dyn}: no expert recorded")
+                continue
             d = m[dyn]
             r = d["return_over_oracle"]
             ok &= r >= min_return
@@ -95,9 +100,9 @@ def _gridworld_demos(ev: Evidence):
     m = ev.metrics("experts", "gridworld")
     if m is None:
         return NOT_RUN, "results/experts/gridworld/metrics.json is missing: run `dvc repro experts@gridworld`"
-    fr = {d: m[d]["optimal_action_fraction"] for d in ("train", "test")}
-    ent = {d: m[d]["policy_entropy"] for d in ("train", "test")}
-    ok = all(v >= 0.95 for v in fr.values())
+    fr = {d: m[d]["optimal_action_fraction"] for d in ("train", "val", "test") if d in m}
+    ent = {d: m[d]["policy_entropy"] for d in fr}
+    ok = len(fr) == 3 and all(v >= 0.95 for v in fr.values())
     text = "; ".join(f"{d}: {100 * fr[d]:.1f}% BFS-optimal, mean policy entropy {ent[d]:.3f} nats" for d in fr)
     return (HOLDS if ok else FAILS), text
 
@@ -106,7 +111,7 @@ CLAIMS: list[Claim] = [
     Claim(
         "experts-gridworld-near-optimal",
         "Gridworld PPO experts reach >= 0.97x the BFS oracle's return with <= 1.1x its steps, on the train "
-        "(open) and test (walls) layouts, over fresh episodes.",
+        "(open), validation and test (walls) layouts, over fresh episodes.",
         _expert_vs_oracle("gridworld", 0.97, 1.1),
     ),
     Claim(
@@ -117,7 +122,8 @@ CLAIMS: list[Claim] = [
     ),
     Claim(
         "experts-pointmass-near-oracle",
-        "Pointmass PPO experts reach >= 0.9x the straight-line/detour oracle's return, without and with the obstacle.",
+        "Pointmass PPO experts reach >= 0.9x the straight-line/detour oracle's return, without and with the obstacle "
+        "(test and validation obstacles).",
         _expert_vs_oracle("pointmass", 0.9, None),
     ),
     Claim(
@@ -142,7 +148,7 @@ def _fmt(name, stat) -> str:
 def _online_claim(env: str, dynamics: str, needs: tuple[str, ...], test):
     """A claim over methods' results on one env and dynamics: `test(ret, ce) -> bool`, each {method: (mean, se, n)}.
     Not run while any method in `needs` has no rows."""
-    stage = "transfer" if dynamics == "test" else "online"
+    stage = "online" if dynamics == "train" else "transfer"
 
     def judge(ev: Evidence):
         ret = {m: _stat(ev, stage, env, m, dynamics) for m in ("evil", "bc", "airl")}
@@ -195,6 +201,48 @@ CLAIMS += [
         "online-gridworld-train-return",
         "Gridworld, train dynamics: EvIL's normalised return is >= 0.9.",
         _online_claim("gridworld", "train", ("evil",), _grid_train_return),
+    ),
+]
+
+
+def _fitness_signal(env: str, last: int = 5, ratio: float = 3.0):
+    """Can the fitness tell rewards apart at the k the run reached? Over the last `last` generations of every
+    seed: the null reward's (R = 0) fitness minus the true reward's must be >= `ratio` x the members' fitness
+    standard deviation, and the true reward's fitness must beat every member's (rewards near the ES mean)."""
+
+    def judge(ev: Evidence):
+        path = ev.results / "online" / f"{env}-evil" / "curves.csv"
+        try:
+            with open(path, newline="") as f:
+                rows = list(csv.DictReader(f))
+        except OSError:
+            return NOT_RUN, f"{path} is missing: run `dvc repro online@{env}-evil`"
+        need = ("true_fitness", "null_fitness", "fitness_std", "fitness_min")
+        if not rows or any(k not in rows[0] for k in need):
+            return NOT_RUN, f"{path} has no {need} columns: rerun `dvc repro online@{env}-evil`"
+        parts, ok = [], True
+        for seed in sorted({r["seed"] for r in rows}, key=float):
+            tail = [r for r in rows if r["seed"] == seed][-last:]
+            col = {k: np.array([float(r[k]) for r in tail]) for k in (*need, "k")}
+            gap, spread = float(np.mean(col["null_fitness"] - col["true_fitness"])), float(np.mean(col["fitness_std"]))
+            beats = float(np.mean(col["fitness_min"] - col["true_fitness"]))
+            ok &= gap >= ratio * spread and beats > 0
+            parts.append(
+                f"seed {int(float(seed))} (k={int(col['k'][-1])}): null - true {gap:.3f} vs members' std {spread:.3f} "
+                f"(x{gap / max(spread, 1e-12):.1f}), best member - true {beats:.3f}"
+            )
+        return (HOLDS if ok else FAILS), f"last {last} generations: " + "; ".join(parts)
+
+    return judge
+
+
+CLAIMS += [
+    Claim(
+        "online-reacher-fitness-signal",
+        "Reacher, at the inner-loop length EvIL reached: the true reward's fitness leads the null reward's (R = 0) "
+        "by >= 3x the members' fitness spread (std) and beats every member's (mean over the last 5 generations, "
+        "each seed).",
+        _fitness_signal("reacher"),
     ),
 ]
 

@@ -1,6 +1,6 @@
 """Stage `experts@<env>`: train PPO experts on the train and the test dynamics, roll out demonstrations.
 
-Writes, for each dynamics `d` in (train, test):
+Writes, for each dynamics `d` in (train, val, test):
   data/experts/<env>/{d}_agent.msgpack         the expert (flax msgpack of `evil.ppo.Agent`)
   data/experts/<env>/{d}_demos.{npz,json}      demonstrations (expert's stochastic policy)
   data/experts/<env>/{d}_demos_n<k>.{npz,json} smaller demo sets (`demo_subsets`, e.g. one trajectory)
@@ -88,6 +88,10 @@ def trajectories_for_app(spec: EnvSpec, demos_by_dyn: dict, params_by_dyn: dict,
     return out
 
 
+# A dynamics' key is fold_in(seed, KEY_INDEX[d]): fixed per dynamics, so adding one never moves another's expert.
+KEY_INDEX = {"train": 0, "test": 1, "val": 2}
+
+
 def expert_for_dynamics(env_name: str, cfg: Config, index: int) -> dict:
     """One dynamics (`DYNAMICS[index]`) of `experts@<env>`: train the expert (checkpointed), write its agent,
     curve and demonstrations, and measure it. Returns its metrics, summary rows and the app's demos."""
@@ -100,7 +104,7 @@ def expert_for_dynamics(env_name: str, cfg: Config, index: int) -> dict:
     data_dir, res_dir = DATA / "experts" / env_name, RESULTS / "experts" / env_name
     episodes = cfg.evaluation.episodes
     env_params = spec.params(dyn)
-    key = jax.random.fold_in(jax.random.PRNGKey(seed), index)
+    key = jax.random.fold_in(jax.random.PRNGKey(seed), KEY_INDEX[dyn])
     k_train, k_demo, k_held, k_eval = jax.random.split(key, 4)
     start = time.time()
     fp = fingerprint(dataclasses.asdict(ecfg), dataclasses.asdict(getattr(cfg.envs, env_name)), seed, dyn)
@@ -157,7 +161,7 @@ def expert_for_dynamics(env_name: str, cfg: Config, index: int) -> dict:
         "train_s": train_s,
         "env_steps": int(ecfg.num_updates * ppo_cfg.steps_per_update),
     }
-    if ecfg.convergence_check:
+    if ecfg.convergence_check and dyn != "val":  # the claim is about the train and test experts
         longer, _ = train_expert(ppo_cfg, spec.env, env_params, k_train, 2 * ecfg.num_updates)
         longer_r, _ = _returns_and_steps(spec, env_params, policy_act_fn(policy, longer), k_eval, episodes)
         m["longer_run_return"] = float(longer_r.mean())

@@ -1,8 +1,10 @@
-"""Judging what a method recovered, the same way in stages `online` (train dynamics) and `transfer` (test).
+"""Judging what a method recovered, the same way in stages `online` (train dynamics) and `transfer` (val, test).
 
 A recovered reward (EvIL, AIRL) is judged by fresh PPO agents (`transfer.<env>`) trained on it from scratch: their
 true return over `evaluation.episodes` fresh episodes, normalised between the random policy's and the expert's of
-the same dynamics, and their cross-entropy on that expert's held-out rollouts. A recovered policy (BC) is judged
+the same dynamics, and their cross-entropy on that expert's held-out rollouts. Every reward is rescaled first by
+one rule, the same for every method (`transfer.<env>.reward_rule`; the factor is recorded as
+`judge_reward_factor`). A recovered policy (BC) is judged
 directly, by the same evaluator. Also here: the demos and expert references the judges read, the reward maps, the
 judges' PRNG keys, and the PPO/BC/AIRL configs the stages build from the `Config` (one function each).
 """
@@ -14,6 +16,7 @@ import math
 from pathlib import Path
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from evil.baselines import AIRLConfig, BCConfig, env_steps_budget
@@ -22,13 +25,13 @@ from evil.demos import load_demos
 from evil.evaluate import normalized_return
 from evil.io import load_json, load_params, load_reward, save_npz
 from evil.ppo import PPOConfig, init_agent
-from evil.transfer import evaluate_agents, train_on_reward
+from evil.transfer import Rescaled, evaluate_agents, judge_factor, train_on_reward
 from pipeline.common import DATA, RESULTS
 from pipeline.reward_maps import reacher_reward_maps, reward_maps
 
-# A judgement's key is its seed plus the offset of its dynamics (train: stage online, test: stage transfer), so a
-# judge never shares a key with the method's own run (key = seed) or with the other stage's judge.
-JUDGE_KEY_OFFSETS = {"train": 1000, "test": 2000}
+# A judgement's key is its seed plus the offset of its dynamics (train: stage online, val and test: stage
+# transfer), so a judge never shares a key with the method's own run (key = seed) or with another judge.
+JUDGE_KEY_OFFSETS = {"train": 1000, "test": 2000, "val": 3000}
 
 
 def judge_key(seed: int, dynamics: str) -> jax.Array:
@@ -76,12 +79,19 @@ def demos_of(env: str, dynamics: str, kind: str):
 
 
 def judge_reward(cfg: Config, spec, env_params, dynamics, reward_fn, reward_params, key) -> dict:
-    """Fresh PPO agents on a reward under `env_params`: mean return, normalised return, CE on held-out demos."""
+    """Fresh PPO agents on a reward under `env_params`: mean return, normalised return, CE on held-out demos.
+
+    Every reward is first rescaled by the same rule (`transfer.<env>.reward_rule`, `evil.transfer.judge_factor`,
+    measured on the train demos, so one reward gets one factor on every dynamics); the factor is recorded."""
     tcfg = getattr(cfg.transfer, spec.name)
     ppo_cfg = judge_ppo(cfg, spec.name)
     k_train, k_eval = jax.random.split(key)
+    factor = 1.0
+    if tcfg.reward_rule == "true_mean_abs":
+        factor = judge_factor(reward_fn, reward_params, demos_of(spec.name, "train", "demos"))
+    scaled = (reward_params, jnp.asarray(factor, jnp.float32))
     agents, _ = train_on_reward(
-        spec, env_params, reward_fn, reward_params, ppo_cfg, tcfg.num_updates, k_train, tcfg.seeds
+        spec, env_params, Rescaled(reward_fn), scaled, ppo_cfg, tcfg.num_updates, k_train, tcfg.seeds
     )
     heldout = demos_of(spec.name, dynamics, "heldout")
     returns, ces = evaluate_agents(spec, env_params, ppo_cfg, agents, k_eval, cfg.evaluation.episodes, heldout)
@@ -92,6 +102,9 @@ def judge_reward(cfg: Config, spec, env_params, dynamics, reward_fn, reward_para
         "normalized_return": normalized_return(float(returns.mean()), random_r, expert_r),
         "cross_entropy": float(np.mean(ces)),
         "judge_env_steps": int(tcfg.seeds * tcfg.num_updates * ppo_cfg.steps_per_update),
+        "judge_updates": int(tcfg.num_updates),
+        "judge_reward_rule": tcfg.reward_rule,
+        "judge_reward_factor": factor,
     }
 
 

@@ -73,6 +73,7 @@ EVIL_DIAGNOSTICS = (
     "mean_fitness",
     "fitness_min",
     "fitness_max",
+    "fitness_std",
     "true_fitness",
     "null_fitness",
     "mean_true_return",
@@ -139,6 +140,7 @@ def evil_seed(env: str, cfg: Config, seed: int) -> SeedResult:
         "true_return": hist["mean_true_return"],
         "env_steps": hist["env_steps"],
         **{k: hist[k] for k in EVIL_DIAGNOSTICS if k in hist},
+        "fitness_std": np.std(np.asarray(hist["fitness"]), axis=-1),  # the members' spread, each generation
     }
     write_reward_maps(spec, evil.reward, reward_params, out_res / f"reward_maps_seed{seed}.npz")
     result = _result(env, "evil", seed, judged, env_steps, wall, extra, curves)
@@ -204,7 +206,9 @@ def airl_seed(env: str, cfg: Config, seed: int) -> SeedResult:
     fit = jax.jit(make_airl(acfg, ppo_cfg, spec, horizon))
     g_params, agent, m = jax.block_until_ready(fit(key, demos, spec.train_params))  # the clock waits for the fit
     wall = time.time() - start
-    g = dataclasses.replace(g_network(acfg, spec), scale=acfg.reward_scale)
+    # Saved as recovered (scale 1): `reward_scale` is the generator's own PPO setting, and the judge rescales every
+    # method's reward by one rule (`transfer.<env>.reward_rule`).
+    g = g_network(acfg, spec)
     save_reward(seed_dir / "reward", g, g_params, env=env, method="airl", seed=seed)
     save_params(seed_dir / "agent.msgpack", agent)
     judged = judge_reward(cfg, spec, spec.train_params, "train", g, g_params, judge_key(seed, "train"))

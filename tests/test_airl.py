@@ -30,7 +30,7 @@ def test_airl_improves_gridworld_generator_and_g_orders_progress(gridworld_oracl
     spec = make_env("gridworld")
     params = spec.train_params
     demos = gridworld_oracle_demos(spec, jax.random.PRNGKey(0), 64)
-    cfg = AIRLConfig()
+    cfg = AIRLConfig(generator_reward="g", gp_weight=0.1)  # the named "g" variant with the R1 penalty
     g_params, agent, m = jax.jit(make_airl(cfg, PPO, spec))(jax.random.PRNGKey(1), demos, params)
 
     policy = make_policy(PPO, spec.action_dim, spec.discrete)

@@ -104,3 +104,30 @@ def test_pipeline_cli_reports_config_errors_without_traceback(tmp_path):
     )
     assert out.returncode == 2
     assert "evil.gridworld.population" in out.stderr and "Traceback" not in out.stderr
+
+
+@pytest.mark.parametrize(
+    "text, key, expected",
+    [
+        ("evil:\n  gridworld:\n    init_policy: expert\n", "evil.gridworld.init_policy", "random"),
+        ("evil:\n  gridworld:\n    critic_warmup: -1\n", "evil.gridworld.critic_warmup", ">= 0"),
+        ("evil:\n  reacher:\n    fitness: mse\n", "evil.reacher.fitness", "action_mse"),
+        ("evil:\n  reacher:\n    obs_stats: frozen\n", "evil.reacher.obs_stats", "demos"),
+        ("evil:\n  reacher:\n    distill: {optimizer: rmsprop}\n", "evil.reacher.distill.optimizer", "sgd"),
+        ("evil:\n  reacher:\n    bc: {epochs: 0}\n", "evil.reacher.bc.epochs", ">= 1"),
+    ],
+)
+def test_evil_options_are_validated_naming_the_key(tmp_path, text, key, expected):
+    with pytest.raises(ConfigError) as err:
+        load_config(write(tmp_path, text))
+    msg = str(err.value)
+    assert key in msg and expected in msg, msg
+
+
+def test_evil_options_default_to_the_original_algorithm_and_load():
+    cfg = load_config(REPO / "params.yaml").evil.reacher
+    assert (cfg.init_policy, cfg.critic_warmup, cfg.fitness, cfg.obs_stats) == ("random", 0, "cross_entropy", "running")
+    assert cfg.distill.optimizer == "adam"
+    over = ["evil.reacher.init_policy=bc", "evil.reacher.critic_warmup=3", "evil.reacher.fitness=action_mse"]
+    cfg = load_config(REPO / "params.yaml", over + ["evil.reacher.distill.optimizer=sgd"]).evil.reacher
+    assert (cfg.init_policy, cfg.critic_warmup, cfg.fitness, cfg.distill.optimizer) == ("bc", 3, "action_mse", "sgd")

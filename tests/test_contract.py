@@ -39,7 +39,7 @@ def test_summary_row_keeps_the_writers_order_and_values():
     [
         ({"seed": "x"}, "summary row.seed should be an integer, found 'x'"),
         ({"seed": True}, "summary row.seed should be an integer, found True"),
-        ({"dynamics": "eval"}, "summary row.dynamics is 'eval', expected 'train' or 'test'"),
+        ({"dynamics": "eval"}, "summary row.dynamics is 'eval', expected one of train, val, test"),
         ({"wall_s": "1"}, "summary row.wall_s should be a number or null, found '1'"),
     ],
 )

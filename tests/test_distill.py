@@ -5,6 +5,7 @@ import functools
 import jax
 import jax.numpy as jnp
 import numpy as np
+import pytest
 
 from evil.demos import rollout
 from evil.distill import demo_features, distill, relative_error
@@ -71,3 +72,37 @@ def test_padded_rows_are_ignored_and_zero_steps_is_identity():
     for x, y in zip(jax.tree.leaves(same), jax.tree.leaves(mean), strict=True):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
     assert float(info["l1_after"]) == float(info["l1_before"])
+
+
+def _unused_input_weight_run(optimizer, steps, lr, l1, w0=0.5):
+    """A linear reward of 3 inputs whose first input is 0 on every state: its weight (set to w0) has no MSE
+    gradient. -> that weight after `steps` distillation steps (float32)."""
+    reward = make_learned_reward(3, 2, True, layers=0)
+    states = jnp.asarray(np.random.default_rng(0).normal(size=(40, 3)), jnp.float32).at[:, 0].set(0.0)
+    params = reward.init(jax.random.PRNGKey(0))
+    kernel = params["params"]["MLP_0"]["Dense_0"]["kernel"]
+    params["params"]["MLP_0"]["Dense_0"]["kernel"] = kernel.at[0, 0].set(w0)
+    run = jax.jit(lambda p: distill(reward, p, p, states, steps, lr, l1, optimizer=optimizer)[0])
+    return np.float32(run(params)["params"]["MLP_0"]["Dense_0"]["kernel"][0, 0])
+
+
+def test_sgd_shrinks_an_unneeded_weight_by_lr_times_l1_per_step_and_adam_by_about_lr():
+    lr, l1 = 0.01, 1e-3
+    for steps in (1, 5):
+        # Plain (sub)gradient steps: d|w|/dw = sign(w), so each step takes exactly lr * l1 off (in float32).
+        expected = np.float32(0.5)
+        for _ in range(steps):
+            expected = np.float32(expected - np.float32(np.float32(lr) * np.float32(l1)))
+        assert _unused_input_weight_run("sgd", steps, lr, l1) == expected
+        # Adam normalises the step: about lr per step whatever l1 is (here 10 000 times lr * l1).
+        np.testing.assert_allclose(0.5 - _unused_input_weight_run("adam", steps, lr, l1), steps * lr, rtol=1e-3)
+    np.testing.assert_allclose(0.5 - _unused_input_weight_run("adam", 5, lr, 1e-1), 5 * lr, rtol=1e-3)
+    np.testing.assert_allclose(0.5 - _unused_input_weight_run("sgd", 5, lr, 1e-1), 5 * lr * 1e-1, rtol=1e-4)
+
+
+def test_unknown_distillation_optimizer_is_named():
+    reward, demos = _gridworld_states()
+    feats, w = demo_features(reward, demos)
+    mean = reward.init(jax.random.PRNGKey(2))
+    with pytest.raises(ValueError, match="distillation optimizer 'rmsprop'.*adam"):
+        distill(reward, mean, mean, feats, 1, 1e-3, 1e-4, weights=w, optimizer="rmsprop")

@@ -15,10 +15,13 @@ import pytest
 from flax import struct
 from gymnax.environments import environment, spaces
 
+from evil.baselines.bc import BCConfig
 from evil.config import DistillConfig, EvilConfig, InnerLoopConfig, RestartConfig, RewardNetConfig
 from evil.demos import rollout
 from evil.envs import EnvSpec
 from evil.es import STRATEGIES, flatten_genome, make_evil, make_strategy
+from evil.evaluate import demos_cross_entropy
+from evil.fitness import cross_entropy_fixed_std
 from evil.ppo import PPOConfig, make_train
 from evil.rewards import make_learned_reward
 from evil.runner import selection_scores, start_plan, train_evil
@@ -411,3 +414,97 @@ def test_strategies_by_name_minimise_a_quadratic(name):
     assert float(final) < 0.5 * float(loss(solution)), (name, float(final))
     with pytest.raises(ValueError, match="unknown ES strategy"):
         make_strategy("nope", 8, solution, 0.1, 0.1)
+
+
+# --- options: π₀ by BC, critic warm-up, fixed-std fitness, demo statistics --------------------------------------
+TARGETS = jnp.asarray([-0.6, 0.1, 0.7])
+
+
+class ContinuousBandit(environment.Environment):
+    """The bandit with a 1-d action in [-1, 1]: the expert plays TARGETS[context]; reward −(a − target)²."""
+
+    def __eq__(self, other):
+        return type(other) is type(self)
+
+    def __hash__(self):
+        return hash(type(self))
+
+    @property
+    def default_params(self):
+        return BanditParams()
+
+    def reset_env(self, key, params):
+        context = jax.random.randint(key, (), 0, CONTEXTS)
+        return jax.nn.one_hot(context, CONTEXTS), BanditState(context=context, time=0)
+
+    def step_env(self, key, state, action, params):
+        reward = -((action[0] - TARGETS[state.context]) ** 2)
+        obs = jax.nn.one_hot(state.context, CONTEXTS)
+        return obs, state.replace(time=state.time + 1), reward, jnp.asarray(True), {}
+
+    def action_space(self, params=None):
+        return spaces.Box(-1.0, 1.0, (1,), jnp.float32)
+
+    def observation_space(self, params):
+        return spaces.Box(0.0, 1.0, (CONTEXTS,), jnp.float32)
+
+
+@pytest.fixture(scope="module")
+def continuous_bandit():
+    env = ContinuousBandit()
+    params = env.default_params
+    spec = EnvSpec("cbandit", env, params, params, False, CONTEXTS, 1)
+    act = lambda key, obs, state: TARGETS[state.context][None]
+    demos = jax.jit(lambda k: rollout(env, params, act, k, 32, horizon=1))(jax.random.PRNGKey(0))
+    return spec, demos
+
+
+def test_bc_initial_policy_starts_far_closer_to_the_expert_than_a_random_one(bandit):
+    spec, demos = bandit
+    key = jax.random.PRNGKey(0)
+    ce = lambda evil: float(demos_cross_entropy(evil.policy, evil.init(key).pi0, demos))
+    random_ce = ce(make_evil(cfg(), spec, demos, diagnostics=False))
+    bc = make_evil(cfg(init_policy="bc", bc=BCConfig(lr=0.05, epochs=60, patience=60)), spec, demos, diagnostics=False)
+    bc_ce = ce(bc)
+    assert random_ce > np.log(ACTIONS) - 0.05 and bc_ce < 0.3 * random_ce, (random_ce, bc_ce)
+    # The fit's key comes from the init key: another init key, another fit (the demos stay jit arguments).
+    other = bc.init(jax.random.PRNGKey(1)).pi0.params["params"]["actor"]
+    assert not np.array_equal(jax.tree.leaves(other)[0], jax.tree.leaves(bc.init(key).pi0.params["params"]["actor"])[0])
+    assert bc._init_jit._cache_size() == 1
+
+
+def test_continuous_options_fixed_std_fitness_frozen_demo_stats_and_warmup_accounting(continuous_bandit):
+    spec, demos = continuous_bandit
+    ppo = dataclasses.replace(cfg().ppo, normalize_obs=True, init_log_std=-0.5)
+    c = cfg(fitness="cross_entropy_fixed_std", obs_stats="demos", critic_warmup=1, ppo=ppo)
+    evil = make_evil(c, spec, demos, diagnostics=False)
+    state, key = evil.init(jax.random.PRNGKey(1)), jax.random.PRNGKey(2)
+    # π₀'s statistics are the training demos' (valid steps).
+    obs = np.asarray(demos.obs)[np.asarray(demos.mask)]
+    np.testing.assert_allclose(np.asarray(state.pi0.obs_stats.mean), obs.mean(0), atol=1e-6)
+    np.testing.assert_allclose(np.asarray(state.pi0.obs_stats.var), obs.var(0), atol=1e-6)
+    new, row = evil.generation(state, key)
+    # Budget: every member's inner loop is k = 2 PPO updates + 1 warm-up update, each one rollout.
+    assert int(row["inner_updates"]) == 16 * (2 + 1) and int(new.inner_updates) == 48
+    # Member 0 by hand: trained from π₀ with the generation's keys, its statistics are π₀'s (frozen), and its
+    # fitness is the Gaussian NLL of its mean with π₀'s std.
+    k_ask, k_train, _, _ = jax.random.split(jax.random.fold_in(key, 0), 4)
+    population, _ = evil.strategy.ask(k_ask, state.es_state, evil.es_params)
+    member = jax.tree.map(lambda x: x[0], population)
+    env_params = evil._data["env_params"]
+    agent = jax.jit(lambda: evil.train(k_train, member["reward"], env_params, 2, state.pi0)[0].agent)()
+    for a, b in zip(jax.tree.leaves(agent.obs_stats), jax.tree.leaves(state.pi0.obs_stats), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    data = {**evil._data, "log_std": state.pi0.params["params"]["log_std"]}
+    np.testing.assert_allclose(
+        float(row["fitness"][0]), float(cross_entropy_fixed_std(evil.policy, agent, data, member)), rtol=1e-5
+    )
+    with pytest.raises(ValueError, match="obs_stats='demos'.*normalize_obs"):
+        make_evil(cfg(obs_stats="demos"), spec, demos)
+
+
+def test_continuous_only_fitness_on_a_discrete_env_is_refused_naming_it(bandit):
+    spec, demos = bandit
+    for name in ("action_mse", "cross_entropy_fixed_std"):
+        with pytest.raises(ValueError, match=f"evil.fitness='{name}' needs continuous actions"):
+            make_evil(cfg(fitness=name), spec, demos)

@@ -73,7 +73,7 @@ def smoke_repo(tmp_path_factory) -> Path:
     return repo
 
 
-REPRODUCED = ["experts", "online@gridworld-evil", "online@gridworld-bc"]
+REPRODUCED = ["experts", "online@gridworld-evil", "online@gridworld-bc", "transfer@gridworld-bc"]
 
 
 def test_smoke_pipeline_writes_the_results_contract(smoke_repo):
@@ -94,13 +94,21 @@ def test_smoke_pipeline_writes_the_results_contract(smoke_repo):
     }
     assert all(keys <= set(r) for r in summary["rows"])
     assert {(r["env"], r["dynamics"]) for r in summary["rows"] if r["method"] == "expert"} == {
-        (e, d) for e in ("gridworld", "pointmass", "reacher", "cartpole") for d in ("train", "test")
+        (e, d) for e in ("gridworld", "pointmass", "reacher", "cartpole") for d in ("train", "val", "test")
     }
+    # Stage transfer judges every method on the validation (choices) and the test (reported) dynamics.
+    assert {(r["env"], r["method"], r["dynamics"]) for r in summary["rows"] if r["stage"] == "transfer"} == {
+        ("gridworld", "bc", "val"),
+        ("gridworld", "bc", "test"),
+    }
+    # The judge rescaled EvIL's reward by its one rule, and recorded the factor.
+    judged = json.loads((smoke_repo / "results/online/gridworld-evil/metrics.json").read_text())["seed0"]
+    assert judged["judge_reward_rule"] == "true_mean_abs" and judged["judge_reward_factor"] > 0
     claims = json.loads((smoke_repo / "results/claims.json").read_text())
     assert claims["schema"] == 1 and claims["claims"]
     assert all(c["verdict"] in ("holds", "does not hold", "not run") for c in claims["claims"])
     assert all({"id", "text", "verdict", "evidence"} <= set(c) for c in claims["claims"])
-    for stem in ("train_demos", "test_demos", "train_heldout", "test_heldout"):
+    for stem in ("train_demos", "val_demos", "test_demos", "train_heldout", "val_heldout", "test_heldout"):
         assert (smoke_repo / f"data/experts/gridworld/{stem}.npz").is_file()
     assert (smoke_repo / "data/experts/pointmass/train_demos_n1.npz").is_file()
     # The smoke profile runs two ES starts: the kept one is recorded, and the budget counts both.
@@ -130,16 +138,17 @@ def test_one_knob_reruns_only_the_stages_that_read_it(smoke_repo):
         set_param(smoke_repo, "      cartpole: {num_updates: 5,", "      cartpole: {num_updates: 6,")
         changed = set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout))
         assert changed == {"experts@cartpole"}, changed
-        # A BC knob touches the BC stage only, not the experts.
+        # A BC knob touches the BC stage only, not the experts (its judge follows once the fit's outputs change).
         set_param(smoke_repo, "gridworld: {bc: {epochs: 5}", "gridworld: {bc: {epochs: 6}")
         changed = set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout))
-        assert changed == {"experts@cartpole", "online@gridworld-bc"}, changed
+        bc = {"online@gridworld-bc"}
+        assert changed == {"experts@cartpole", *bc}, changed
         # An EvIL knob reruns EvIL on that env only: not the other EvIL env, the baselines or the experts.
         # (Whatever gridworld's sigma is: the new value goes first, the old one becomes part of the comment.)
         gridworld_evil = "  gridworld:\n    strategy: open_es\n    population: 16\n    sigma:"
         set_param(smoke_repo, gridworld_evil, gridworld_evil + " 0.077 #")
         changed = set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout))
-        assert changed == {"experts@cartpole", "online@gridworld-bc", "online@gridworld-evil"}, changed
+        assert changed == {"experts@cartpole", *bc, "online@gridworld-evil"}, changed
     finally:
         params.write_text(original)
     assert json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout) == {}

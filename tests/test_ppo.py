@@ -1,5 +1,7 @@
 """PPO: learns, is wired to the learned reward, vmaps over rewards and dynamics, and never retraces on k."""
 
+import dataclasses
+
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
@@ -11,7 +13,7 @@ from evil.demos import policy_act_fn
 from evil.envs import make_env
 from evil.evaluate import episode_returns, random_act_fn, summarize
 from evil.networks import orthogonal
-from evil.ppo import PPOConfig, RunningStats, make_policy, make_train
+from evil.ppo import PPOConfig, RunningStats, init_agent, make_network, make_policy, make_train
 from evil.rewards import make_learned_reward
 
 SMALL = PPOConfig(num_envs=8, num_steps=16, num_minibatches=2, update_epochs=2, lr=3e-3, hidden=32)
@@ -172,9 +174,91 @@ def test_or_true_trains_each_agent_on_the_envs_reward_or_the_learned_one_exactly
     run = jax.jit(jax.vmap(lambda flag: mixed(key, (params, flag), spec.train_params, n)[1]))
     both = run(jnp.asarray([True, False]))
     true_only = jax.jit(lambda: make_train(SMALL, spec.env, None, max_updates=n)(key, None, spec.train_params, n)[1])()
-    learned = jax.jit(lambda: make_train(SMALL, spec.env, reward, max_updates=n)(key, params, spec.train_params, n)[1])()
+    learned = jax.jit(
+        lambda: make_train(SMALL, spec.env, reward, max_updates=n)(key, params, spec.train_params, n)[1]
+    )()
     for name in ("mean_reward", "true_return", "learned_return", "entropy"):
         np.testing.assert_allclose(both[name][0], true_only[name], rtol=1e-6, err_msg=name)
         np.testing.assert_allclose(both[name][1], learned[name], rtol=1e-6, err_msg=name)
     # The learned reward is not the env's (cartpole pays 1 a step): the two agents really differ.
     assert not np.allclose(both["mean_reward"][0], both["mean_reward"][1])
+
+
+WARM = PPOConfig(num_envs=32, num_steps=2, num_minibatches=2, update_epochs=2, lr=0.01, hidden=16, layers=1)
+
+
+def _bandit_value_mse(agent, reward, reward_params):
+    """E_context E_{a ~ π} (V(s) − r(s, a))²: the critic's loss on the member's returns (one-step episodes of the
+    context bandit, so the return is the reward itself)."""
+    from test_es import ACTIONS, CONTEXTS
+
+    obs = jnp.concatenate([jnp.eye(CONTEXTS), jnp.zeros((CONTEXTS, ACTIONS))], -1)
+    dist, value = make_network(WARM, ACTIONS, True).apply(agent.params, obs)
+    o = jnp.repeat(obs, ACTIONS, 0)
+    a = jnp.tile(jnp.arange(ACTIONS), CONTEXTS)
+    nxt = jnp.concatenate([jnp.repeat(jnp.eye(CONTEXTS), ACTIONS, 0), jax.nn.one_hot(a, ACTIONS)], -1)
+    r = jax.vmap(reward, in_axes=(None, 0, 0, 0))(reward_params, o, a, nxt).reshape(CONTEXTS, ACTIONS)
+    return float((dist.probs * (value[:, None] - r) ** 2).sum(-1).mean())
+
+
+def test_critic_warmup_fits_the_value_on_the_members_reward_and_leaves_the_policy_exactly():
+    from test_es import ACTIONS, CONTEXTS, ContextBandit
+
+    env = ContextBandit()
+    reward = make_learned_reward(CONTEXTS + ACTIONS, ACTIONS, True, hidden=8, layers=1)
+    rp, key = reward.init(jax.random.PRNGKey(3)), jax.random.PRNGKey(0)
+    pi0 = init_agent(WARM, jax.random.PRNGKey(1), CONTEXTS + ACTIONS, ACTIONS, True)
+    warm = jax.jit(make_train(WARM, env, reward, max_updates=2, critic_warmup=10))
+    s, _ = warm(key, rp, env.default_params, 0, pi0)
+    same = lambda a, b: all(np.array_equal(x, y) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True))
+    # The policy (actor and obs statistics) is exactly π₀'s; the critic moved and fits the member's returns better.
+    assert same(s.agent.params["params"]["actor"], pi0.params["params"]["actor"])
+    assert same(s.agent.obs_stats, pi0.obs_stats) and int(s.update) == 0
+    assert not same(s.agent.params["params"]["critic"], pi0.params["params"]["critic"])
+    before, after = _bandit_value_mse(pi0, reward, rp), _bandit_value_mse(s.agent, reward, rp)
+    assert after < 0.5 * before, (before, after)
+    # The warm-up's rollouts are counted in the env steps of the PPO updates that follow.
+    _, m = warm(key, rp, env.default_params, 2, pi0)
+    np.testing.assert_array_equal(np.asarray(m["env_steps"]), np.array([11, 12]) * WARM.steps_per_update)
+    # Normalised observations: the warm-up leaves the statistics too.
+    norm = dataclasses.replace(WARM, normalize_obs=True)
+    s, _ = jax.jit(make_train(norm, env, reward, max_updates=2, critic_warmup=3))(key, rp, env.default_params, 0, pi0)
+    assert same(s.agent.obs_stats, pi0.obs_stats) and same(
+        s.agent.params["params"]["actor"], pi0.params["params"]["actor"]
+    )
+    # critic_warmup=0 is the PPO of before, bit for bit.
+    a = jax.jit(make_train(WARM, env, reward, max_updates=2))(key, rp, env.default_params, 2, pi0)
+    b = jax.jit(make_train(WARM, env, reward, max_updates=2, critic_warmup=0))(key, rp, env.default_params, 2, pi0)
+    assert same(a, b)
+
+
+def test_a_normalised_update_trains_under_the_statistics_the_agent_keeps(monkeypatch):
+    import evil.ppo as ppo
+
+    seen, real = [], ppo._minibatch_update
+
+    def spy(s, tx, stats, value_only, carry, batch):
+        jax.debug.callback(lambda m, v: seen.append((np.asarray(m), np.asarray(v))), stats.mean, stats.var)
+        return real(s, tx, stats, value_only, carry, batch)
+
+    monkeypatch.setattr(ppo, "_minibatch_update", spy)
+    spec = make_env("cartpole")
+    cfg = dataclasses.replace(SMALL, normalize_obs=True)
+    state, _ = jax.jit(make_train(cfg, spec.env, None, max_updates=1))(
+        jax.random.PRNGKey(0), None, spec.train_params, 1
+    )
+    jax.block_until_ready(state)
+    stats = state.agent.obs_stats
+    assert len(seen) == cfg.update_epochs * cfg.num_minibatches
+    assert not np.allclose(np.asarray(stats.mean), 0.0)  # the rollout did move them
+    for mean, var in seen:  # every gradient step, the last included, used the statistics the agent carries
+        np.testing.assert_array_equal(mean, np.asarray(stats.mean))
+        np.testing.assert_array_equal(var, np.asarray(stats.var))
+    # Frozen statistics never move: the agent is trained and kept under the ones it was given.
+    seen.clear()
+    frozen = jax.jit(make_train(cfg, spec.env, None, max_updates=2, freeze_obs_stats=True))
+    state, _ = frozen(jax.random.PRNGKey(0), None, spec.train_params, 2)
+    jax.block_until_ready(state)
+    np.testing.assert_array_equal(np.asarray(state.agent.obs_stats.mean), np.zeros(spec.obs_dim))
+    assert len(seen) == 2 * cfg.update_epochs * cfg.num_minibatches
+    assert all(np.array_equal(m, np.zeros(spec.obs_dim)) for m, _ in seen)

@@ -1,5 +1,5 @@
 """Training curves: EvIL vs BC vs AIRL during training (online/<env>-<method>/curves.csv), per environment, and
-their final numbers on the train and test dynamics (summary.json)."""
+their final numbers on the train, validation and test dynamics (summary.json)."""
 
 import pandas as pd
 import streamlit as st
@@ -17,7 +17,8 @@ NULL = "null reward R = 0 at the same k"
 st.title("Training curves")
 st.caption(
     "EvIL, BC and AIRL while they train on the train dynamics: mean over seeds, shaded ± standard error. "
-    "Final numbers on the train and the test dynamics below."
+    "Final numbers on the train, the validation (where every choice is made) and the test (reported only) "
+    "dynamics below."
 )
 x_label = st.radio("x-axis", list(X_AXES), horizontal=True, key="curves-x")
 x = X_AXES[x_label]
@@ -100,7 +101,7 @@ def final_section(env: str, rows: pd.DataFrame) -> None:
     shown = pd.DataFrame(
         {
             "method": table["method"].map(lambda m: data.METHOD_TITLES.get(m, m)),
-            "dynamics": table["dynamics"],
+            "dynamics": table["dynamics"].map(data.dynamics_title),
             "stage": table["stage"],
         }
     )
@@ -112,9 +113,9 @@ def final_section(env: str, rows: pd.DataFrame) -> None:
         shown[title] = [data.format_mean_se(m, s) for m, s in zip(means, ses, strict=True)]
     st.dataframe(shown, hide_index=True, width="stretch")
     st.caption(
-        "Mean ± standard error over seeds. Train dynamics: the online stage's rows; test dynamics: the transfer "
-        "stage's; expert and random: the experts stage's references. Normalized return: 0 = random policy, "
-        "1 = expert."
+        "Mean ± standard error over seeds. Train dynamics: the online stage's rows; validation dynamics (where "
+        "every hyperparameter choice is made) and test dynamics (reported only): the transfer stage's; expert and "
+        "random: the experts stage's references. Normalized return: 0 = random policy, 1 = expert."
     )
 
 

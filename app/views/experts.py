@@ -6,7 +6,7 @@ import streamlit as st
 from app import data, plots
 
 st.title("Experts & demos")
-st.caption("The PPO experts trained on the true reward, and the demonstrations EvIL learns from.")
+st.caption("The PPO experts trained on the true reward, and the demonstrations EvIL learns from. " + data.DYNAMICS_NOTE)
 
 root = data.experts_dir()
 if not root.is_dir():
@@ -19,17 +19,21 @@ for env in data.ENVS:
     with data.show_problems():
         tables.append(data.load_expert_metrics(env))
 if tables:
-    st.dataframe(pd.concat(tables, ignore_index=True), hide_index=True, width="stretch")
+    metrics = pd.concat(tables, ignore_index=True)
+    metrics["dynamics"] = metrics["dynamics"].map(data.dynamics_title)
+    st.dataframe(metrics, hide_index=True, width="stretch")
 
 
 def curves_section(env: str) -> None:
     curves = {}
-    for dynamics in data.DYNAMICS:
+    # Validation is drawn where its curve exists (results from before it existed have none).
+    for dynamics in data.expert_curve_dynamics(env):
         with data.show_problems():
             curves[dynamics] = data.load_expert_curve(env, dynamics)
     if curves:
         title = f"{data.ENV_TITLES[env]}: PPO expert training curve"
-        st.plotly_chart(plots.curves_figure(curves, title), width="stretch", key=f"curve-{env}")
+        fig = plots.curves_figure(curves, title, data.DYNAMICS_TITLES)
+        st.plotly_chart(fig, width="stretch", key=f"curve-{env}")
 
 
 def episode_picker(label: str, episodes: int, key: str) -> int:
@@ -57,14 +61,15 @@ DEMOS = {
 def demos_section(env: str) -> None:
     load, episodes, prefix, differs, figure = DEMOS[env]
     with data.show_problems():
-        demos = load()
-        for column, dynamics in zip(st.columns(2), data.DYNAMICS, strict=True):
-            demo = demos[dynamics]
+        demos = load()  # train, validation (where the file has it), test, in that order
+        for column, (dynamics, demo) in zip(st.columns(len(demos)), demos.items(), strict=True):
+            name = data.dynamics_title(dynamics)
             with column:
                 n = len(demo[episodes])
-                i = episode_picker(f"{dynamics} trajectory (of {n})", n, f"{prefix}-{dynamics}")
-                fig = figure(demo, i, f"{dynamics} {differs}, trajectory {i}")
+                i = episode_picker(f"{name} trajectory (of {n})", n, f"{prefix}-{dynamics}")
+                fig = figure(demo, i, f"{name} {differs}, trajectory {i}")
                 st.plotly_chart(fig, width="stretch", key=f"{prefix}-fig-{dynamics}")
+                st.caption(f"{name.capitalize()}: {data.DYNAMICS_ROLES.get(dynamics, '')}.")
 
 
 st.header("Per environment")

@@ -17,7 +17,7 @@ METRIC_TITLES = {
 }
 
 st.title("Overview")
-st.caption("Mean ± standard error over seeds. Normalized return: 0 = random policy, 1 = expert.")
+st.caption("Mean ± standard error over seeds. Normalized return: 0 = random policy, 1 = expert. " + data.DYNAMICS_NOTE)
 
 with data.show_problems():
     rows, _recovery = data.load_summary()
@@ -28,6 +28,7 @@ with data.show_problems():
         chosen = st.multiselect("Stages", stages, default=stages)
         table = data.mean_se_table(rows[rows["stage"].isin(chosen)])
         shown = table[[*data.GROUP_KEYS, "seeds"]].copy()
+        shown["dynamics"] = shown["dynamics"].map(data.dynamics_title)
         for metric, title in METRIC_TITLES.items():
             shown[title] = [
                 data.format_mean_se(m, s) for m, s in zip(table[f"{metric}_mean"], table[f"{metric}_se"], strict=True)

@@ -1,5 +1,6 @@
 """Rewards: the rewards EvIL and AIRL recovered (online/<env>-<method>/reward_maps_seed<s>.npz) beside the true
-reward, on the gridworld's train and test wall layouts and over the reacher's workspace."""
+reward, on the gridworld's train, validation (where present) and test wall layouts and over the reacher's
+workspace."""
 
 import streamlit as st
 
@@ -46,16 +47,17 @@ def gridworld_section() -> None:
         for stage, stage_title in STAGES.items():
             st.markdown(f"**Stage {stage}: {stage_title}**")
             panels = [(f"true reward, stage {stage}", maps[f"true_stage{stage}"], None, "true")]
-            for dynamics in data.DYNAMICS:
-                title = f"{name}, {dynamics} layout, stage {stage}"
+            for dynamics in data.reward_map_dynamics(maps):
+                title = f"{name}, {data.dynamics_title(dynamics)} layout, stage {stage}"
                 panels.append((title, maps[f"{dynamics}_stage{stage}"], maps[f"{dynamics}_walls"], dynamics))
-            for column, (title, reward, walls, tag) in zip(st.columns(3), panels, strict=True):
+            for column, (title, reward, walls, tag) in zip(st.columns(len(panels)), panels, strict=True):
                 with column:
                     fig = plots.reward_grid_figure(reward, walls, maps["goals"], stage, title)
                     st.plotly_chart(fig, width="stretch", key=f"rw-grid-{tag}-{stage}")
         st.caption(
             "r(s') of landing on each cell, with the goals fixed at the numbered stars (hollow: already found). "
-            "Dark cells are walls. The true reward pays 1 for entering the next goal, whatever the walls."
+            "Dark cells are walls. The true reward pays 1 for entering the next goal, whatever the walls. "
+            "Layouts: train (the demonstrations'), validation (where every choice is made), test (reported only)."
         )
 
 

@@ -18,11 +18,12 @@ masks `γh(s')` there: the absorbing state has potential 0 and the terminal valu
 what the transfer uses. PPO's `reward_fn(params, obs, action, next_obs)` gets no terminal flag, so the generator
 cannot be given that masked f. Two generator rewards (`generator_reward`):
 
-* `"g"` (default): `g(s') − ent_weight · log π(a|s)`. Along an episode that terminates, the masked f sums to
+* `"g"` (a named variant): `g(s') − ent_weight · log π(a|s)`. Along an episode that terminates, the masked f sums to
   the g return minus `h(s_0)` (the shaping telescopes and vanishes at the terminal; at the time limit PPO
   bootstraps the tail), so this is policy-equivalent to AIRL's `log D − log(1 − D) = f − log π`, only without
   shaping's variance reduction — and the generator is trained on the very reward that is transferred;
-* `"f"`: `g(s') + γh(s') − h(s) − ent_weight · log π(a|s)`, unmasked; the discriminator is then trained with the
+* `"f"` (default, Fu et al.'s own `log D − log(1 − D)`): `g(s') + γh(s') − h(s) − ent_weight · log π(a|s)`,
+  unmasked; the discriminator is then trained with the
   same unmasked f so both agree, and `γh(s_T)` acts as a learned terminal bonus that is *not* part of `g`.
 
 Both are multiplied by `reward_scale` (see AIRLConfig). `log π` in the generator reward is the policy snapshot at
@@ -72,14 +73,15 @@ class AIRLConfig:
     disc_batch_size: int = at_least(128, 1)  # expert transitions per discriminator step (and as many generator ones)
     disc_lr: float = positive(3e-3)  # discriminator Adam step size
     disc_weight_decay: float = 0.0  # AdamW decay on g and h (0 = plain Adam)
-    # R1 weight on expert inputs (0 disables); 1.0 learned slower in a 25-iteration trial
-    gp_weight: float = at_least(0.1, 0.0)
+    # R1 weight on expert inputs (0 disables: Fu et al. use none; 0.1 is the named "gp" option)
+    gp_weight: float = at_least(0.0, 0.0)
     hidden: int = at_least(64, 1)  # width of the g and h MLPs
     layers: int = at_least(2, 0)  # depth of the g and h MLPs (0: linear)
     activation: str = one_of("tanh", ACTIVATIONS)
     gamma: float | None = None  # discount inside f; None = ppo_cfg.gamma (they should agree)
     ent_weight: float = at_least(1.0, 0.0)  # weight of −log π in the generator reward (1: log D − log(1−D))
-    generator_reward: str = one_of("g", GENERATOR_REWARDS)  # "g" or "f": see the module docstring
+    # "f" (default): Fu et al.'s log D - log(1 - D) = f - log π; "g": the named variant g - log π (module docstring)
+    generator_reward: str = one_of("f", GENERATOR_REWARDS)
     # PPO clips each value update to ±clip_eps around the old prediction, so returns of large magnitude (AIRL's
     # per-step reward sits near log π_E, several units below 0) are fitted slowly. A positive factor keeps the
     # optimal policy; a fresh PPO on 0.2·g reached 1.11-1.54 in 100 updates, on g 0.58-0.99 (3 seeds). The

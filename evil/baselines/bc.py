@@ -29,7 +29,8 @@ import optax
 
 from evil.demos import Demonstrations
 from evil.evaluate import cross_entropy
-from evil.ppo import Agent, PPOConfig, RunningStats, init_agent, make_policy
+from evil.obs_stats import masked_stats
+from evil.ppo import Agent, PPOConfig, init_agent, make_policy
 from evil.schema import at_least, positive, unit
 
 
@@ -55,14 +56,6 @@ def _flat(demos: Demonstrations):
     mask = jnp.asarray(demos.mask, bool)
     n = mask.size
     return obs.reshape((n,) + obs.shape[2:]), act.reshape((n,) + act.shape[2:]), mask.reshape(n)
-
-
-def _masked_stats(obs: jax.Array, mask: jax.Array) -> RunningStats:
-    w = mask.astype(jnp.float32)[:, None]
-    count = jnp.maximum(w.sum(), 1.0)
-    mean = (obs * w).sum(0) / count
-    var = (((obs - mean) ** 2) * w).sum(0) / count
-    return RunningStats(mean, var, count)
 
 
 def _actor_kernels(params):
@@ -116,7 +109,7 @@ def make_bc(cfg: BCConfig, ppo_cfg: PPOConfig, spec):
         act = jnp.pad(act, [(0, pad)] + [(0, 0)] * (act.ndim - 1))
 
         agent = init_agent(ppo_cfg, k_init, spec.obs_dim, spec.action_dim, spec.discrete)
-        stats = _masked_stats(obs, mask) if ppo_cfg.normalize_obs else agent.obs_stats
+        stats = masked_stats(obs, mask) if ppo_cfg.normalize_obs else agent.obs_stats
         agent = Agent(agent.params, stats)
 
         def full_loss(params, d):

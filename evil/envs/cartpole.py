@@ -10,6 +10,7 @@ from gymnax.environments.classic_control.cartpole import EnvParams
 
 TRAIN_GRAVITY = 9.8
 TEST_GRAVITY = 2 * TRAIN_GRAVITY
+VAL_GRAVITY = 1.5 * TRAIN_GRAVITY  # the validation dynamics: heavier, but not the test case
 
 
 def with_physics(

@@ -16,6 +16,7 @@ import jax.numpy as jnp
 MAX_STEPS = 200
 TRAIN_TORQUE_SCALE = 1.0
 TEST_TORQUE_SCALE = 10.0
+VAL_TORQUE_SCALE = 5.0  # the validation dynamics: stronger torque too, but not the test case
 
 
 def make_reacher(test_torque_scale: float = TEST_TORQUE_SCALE):

@@ -19,7 +19,14 @@ MAIN = REPO_ROOT / "app" / "main.py"
 
 @pytest.fixture
 def complete_results(tmp_path: Path) -> Path:
+    """Complete results with every dynamics: train, val (validation) and test."""
     return write_synthetic_results(tmp_path / "results")
+
+
+@pytest.fixture
+def results_without_val(tmp_path: Path) -> Path:
+    """Complete results as written before the validation dynamics existed: train and test only."""
+    return write_synthetic_results(tmp_path / "results", with_val=False)
 
 
 @pytest.fixture

@@ -1,7 +1,8 @@
 """Synthetic TEST DATA for the dashboard: a complete, contract-conforming results directory (see app/data.py).
 
 Nothing here is a result. The numbers are made up (seeded) so that every page has something to draw: several
-seeds per configuration, train and test dynamics, gridworld paths found by breadth-first search around walls,
+seeds per configuration, train, validation (optional: `with_val=False` writes results as they were before
+validation existed) and test dynamics, gridworld paths found by breadth-first search around walls,
 point-mass paths that curve around their obstacle, training curves that improve with noise, reward maps that
 peak near the goals with an arbitrary scale and offset.
 """
@@ -50,7 +51,7 @@ CLAIMS = [
     {"id": "C4", "text": "Shaping speeds up training.", "verdict": "not run", "evidence": ""},
 ]
 
-# (stage, env, method, variant, mean normalized return on train, on test)
+# (stage, env, method, variant, mean normalized return on train, on test); on validation: their mean
 CONFIGS = [
     ("experts", "gridworld", "expert", "", 1.0, 1.0),
     ("experts", "gridworld", "random", "", 0.0, 0.0),
@@ -77,11 +78,18 @@ CONFIGS = [
 ]
 
 
-def _summary_rows(rng: np.random.Generator) -> list[dict]:
+# Stages whose rows have no validation dynamics (the online stage trains and reports on the train dynamics).
+NO_VAL_STAGES = ("online",)
+
+
+def _summary_rows(rng: np.random.Generator, with_val: bool) -> list[dict]:
     rows = []
     for stage, env, method, variant, train_mean, test_mean in CONFIGS:
+        means = {"train": train_mean, "test": test_mean}
+        if with_val and stage not in NO_VAL_STAGES:
+            means = {"train": train_mean, "val": (train_mean + test_mean) / 2, "test": test_mean}
         for seed in SEEDS:
-            for dynamics, mean in (("train", train_mean), ("test", test_mean)):
+            for dynamics, mean in means.items():
                 normalized = float(mean + rng.normal(0.0, 0.03))
                 rows.append(
                     {
@@ -262,12 +270,15 @@ def _reacher_reward_maps(rng: np.random.Generator, method: str) -> dict[str, np.
     }
 
 
-def write_synthetic_results(root: Path, seed: int = 0) -> Path:
+def write_synthetic_results(root: Path, seed: int = 0, with_val: bool = True) -> Path:
     """Write summary.json, claims.json, experts/<env>/{metrics.json,curve_*.csv,trajectories.npz} and
-    online/<env>-<method>/{curves.csv,reward_maps_seed<s>.npz}."""
+    online/<env>-<method>/{curves.csv,reward_maps_seed<s>.npz}.
+
+    with_val: also the validation dynamics (a "val" metrics block, curve_val.csv, val_* arrays, summary rows with
+    dynamics "val"), as the pipeline writes now; False: results as written before validation existed."""
     rng = np.random.default_rng(seed)
     root.mkdir(parents=True, exist_ok=True)
-    summary = {"schema": 1, "rows": _summary_rows(rng), "recovery": _recovery_rows()}
+    summary = {"schema": 1, "rows": _summary_rows(rng, with_val), "recovery": _recovery_rows()}
     (root / "summary.json").write_text(json.dumps(summary, indent=1))
     (root / "claims.json").write_text(json.dumps({"schema": 1, "claims": CLAIMS}, indent=1))
 
@@ -286,9 +297,13 @@ def write_synthetic_results(root: Path, seed: int = 0) -> Path:
             "train": {"expert_return": expert, "random_return": random, "episodes": 64, "note": "synthetic"},
             "test": {"expert_return": 0.9 * expert, "random_return": random, "oracle_return": expert},
         }
+        if with_val:
+            metrics["val"] = {"expert_return": 0.95 * expert, "random_return": random, "episodes": 64}
         (folder / "metrics.json").write_text(json.dumps(metrics, indent=1))
         (folder / "curve_train.csv").write_text(_curve(rng, expert, random))
         (folder / "curve_test.csv").write_text(_curve(rng, 0.9 * expert, random))
+        if with_val:
+            (folder / "curve_val.csv").write_text(_curve(rng, 0.95 * expert, random))
 
     train_walls = np.zeros((GRID, GRID), dtype=bool)
     train_walls[1:4, 2] = True
@@ -296,12 +311,19 @@ def write_synthetic_results(root: Path, seed: int = 0) -> Path:
     test_walls[2, 0:3] = True
     test_walls[3, 4] = True
     walls = {"train": train_walls, "test": test_walls}
+    if with_val:
+        val_walls = np.zeros((GRID, GRID), dtype=bool)
+        val_walls[0:3, 1] = True
+        val_walls[3, 3] = True
+        walls = {"train": train_walls, "val": val_walls, "test": test_walls}
     experts = root / "experts"
     _save_trajectories(experts / "gridworld" / "trajectories.npz", rng, _gridworld, "walls", ("agent", "goals"), walls)
     obstacles = {
         "train": np.array([0.0, 0.0, 0.35], dtype=np.float32),
         "test": np.array([0.25, -0.2, 0.5], dtype=np.float32),
     }
+    if with_val:  # the test obstacle mirrored
+        obstacles["val"] = np.array([-0.25, 0.2, 0.5], dtype=np.float32)
     _save_trajectories(
         experts / "pointmass" / "trajectories.npz", rng, _pointmass, "obstacle", ("xy", "goal"), obstacles
     )

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from synthetic_results import write_synthetic_results
 
 from app import data, plots
 
@@ -193,3 +194,77 @@ def test_expert_curve_allows_updates_without_a_finished_episode(tmp_path):
     curve.write_text("update,env_steps,true_return\n1,nan,40.0\n")
     with pytest.raises(data.MalformedResult, match="env_steps"):
         data.load_expert_curve("reacher", "train", tmp_path)
+
+
+# ------------------------------------------------------------------------------ Validation dynamics (optional)
+
+
+@pytest.mark.parametrize("with_val", [True, False])
+def test_readers_take_validation_when_present(tmp_path, with_val):
+    root = write_synthetic_results(tmp_path / "results", with_val=with_val)
+    expected = ("train", "val", "test") if with_val else ("train", "test")
+    assert tuple(data.load_expert_metrics("cartpole", root)["dynamics"]) == expected
+    assert data.expert_curve_dynamics("cartpole", root) == expected
+    assert tuple(data.load_gridworld_demos(root)) == expected
+    assert tuple(data.load_pointmass_demos(root)) == expected
+    maps = data.load_gridworld_rewards("evil", 0, root)
+    assert data.reward_map_dynamics(maps) == expected
+    assert {f"{d}_stage{s}" for d in expected for s in (0, 1)} <= set(maps)
+    if with_val:
+        arrays = np.load(root / "experts" / "gridworld" / "trajectories.npz")
+        np.testing.assert_array_equal(data.load_gridworld_demos(root)["val"]["walls"], arrays["val_walls"])
+
+
+def test_required_dynamics_stay_required(tmp_path):
+    """Validation is optional; train and test are not, with or without it."""
+    root = write_synthetic_results(tmp_path / "results")
+    file = root / "experts" / "gridworld" / "trajectories.npz"
+    arrays = {k: v for k, v in np.load(file).items() if not k.startswith("test_")}
+    np.savez(file, **arrays)
+    with pytest.raises(data.MalformedResult, match="trajectories.npz") as info:
+        data.load_gridworld_demos(root)
+    assert "lacks array 'test_walls'" in str(info.value)
+    metrics = root / "experts" / "reacher" / "metrics.json"
+    metrics.write_text(json.dumps({"env": "reacher", "train": {}, "val": {}}))
+    with pytest.raises(data.MalformedResult, match='"test" to be an object'):
+        data.load_expert_metrics("reacher", root)
+    # A missing required curve is still drawn for, so its loader reports it; a missing validation curve is skipped.
+    (root / "experts" / "reacher" / "curve_test.csv").unlink()
+    (root / "experts" / "reacher" / "curve_val.csv").unlink()
+    assert data.expert_curve_dynamics("reacher", root) == ("train", "test")
+    with pytest.raises(data.MissingResult):
+        data.load_expert_curve("reacher", "test", root)
+
+
+def test_final_numbers_include_validation_in_order():
+    rows = pd.DataFrame(
+        [
+            {**_row(0, 0.7), "stage": "transfer", "dynamics": "test", "variant": ""},
+            {**_row(0, 0.8), "stage": "transfer", "dynamics": "val", "variant": ""},
+            {**_row(0, 0.6), "stage": "transfer", "dynamics": "train", "variant": ""},  # not a final number
+            {**_row(0, 0.9), "variant": ""},
+            {**_row(0, 0.5), "dynamics": "val", "variant": ""},  # online rows are train only
+            {**_row(0, 1.0), "stage": "experts", "method": "expert", "dynamics": "val", "variant": ""},
+            {**_row(0, 1.0), "stage": "experts", "method": "expert", "dynamics": "train", "variant": ""},
+        ]
+    )
+    table = data.final_numbers(rows, "gridworld")
+    assert list(zip(table["method"], table["stage"], table["dynamics"], strict=True)) == [
+        ("evil", "online", "train"),
+        ("evil", "transfer", "val"),
+        ("evil", "transfer", "test"),
+        ("expert", "experts", "train"),
+        ("expert", "experts", "val"),
+    ]
+    assert table["normalized_return_mean"].tolist()[:3] == [0.9, 0.8, 0.7]
+
+
+def test_every_dynamics_has_a_colour_and_a_title():
+    assert set(data.DYNAMICS) <= set(plots.DYNAMICS_COLOURS) and set(data.DYNAMICS) <= set(data.DYNAMICS_TITLES)
+    assert len(set(plots.DYNAMICS_COLOURS.values())) == len(plots.DYNAMICS_COLOURS)
+    assert data.dynamics_title("val") == "validation" and data.dynamics_title("test") == "test"
+    assert set(data.REQUIRED_DYNAMICS) | set(data.OPTIONAL_DYNAMICS) == set(data.DYNAMICS)
+    frame = pd.DataFrame({"update": [1], "env_steps": [10.0], "true_return": [1.0]})
+    fig = plots.curves_figure({"val": frame, "test": frame}, "t", data.DYNAMICS_TITLES)
+    assert [t.name for t in fig.data] == ["validation dynamics", "test dynamics"]
+    assert fig.data[0].line.color == plots.DYNAMICS_COLOURS["val"]

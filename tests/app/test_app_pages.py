@@ -53,6 +53,17 @@ def test_page_renders_on_complete_results(open_app, complete_results, page):
 
 
 @pytest.mark.parametrize("page", PAGE_FILES)
+def test_page_renders_on_results_without_validation(open_app, results_without_val, page):
+    """Results written before the validation dynamics existed (train and test only) still render in full."""
+    at = open_app(results_without_val, page)
+    assert not at.exception, [e.value for e in at.exception]
+    assert not at.error, messages(at, "error")
+    assert not at.info, messages(at, "info")
+    assert charts(at) or at.dataframe
+    assert not any("validation" in fig["layout"]["title"]["text"] for fig in charts(at))
+
+
+@pytest.mark.parametrize("page", PAGE_FILES)
 def test_page_on_empty_results_says_what_to_run(open_app, empty_results, page):
     at = open_app(empty_results, page)
     assert not at.exception, [e.value for e in at.exception]
@@ -85,8 +96,33 @@ def test_overview_table_holds_mean_and_standard_error(open_app, complete_results
     # One table row per stage/env/method/variant/dynamics, none lost.
     keys = {(r["stage"], r["env"], r["method"], r["variant"], r["dynamics"]) for r in rows}
     assert len(table) == len(keys)
-    # Contract order: stages as listed in the contract, train before test.
+    # Contract order: stages as listed in the contract; train, then validation, then test.
     assert list(table["stage"].drop_duplicates())[:4] == ["experts", "online", "transfer", "underspecified"]
+    assert list(table["dynamics"][:3]) == ["train", "validation", "test"]
+
+
+def test_overview_shows_validation_rows(open_app, complete_results):
+    rows = json.loads((complete_results / "summary.json").read_text())["rows"]
+    values = [
+        r["normalized_return"]
+        for r in rows
+        if (r["stage"], r["env"], r["method"], r["dynamics"]) == ("transfer", "gridworld", "evil", "val")
+    ]
+    assert len(values) == 3
+    mean, se = statistics.mean(values), statistics.stdev(values) / math.sqrt(3)
+    at = open_app(complete_results, OVERVIEW)
+    table = at.dataframe[0].value
+    transfer = table[(table["stage"] == "transfer") & (table["env"] == "gridworld") & (table["method"] == "evil")]
+    assert list(transfer["dynamics"]) == ["train", "validation", "test"]
+    assert transfer.iloc[1]["normalized return"] == f"{mean:.4g} ± {se:.2g}"
+    assert "val" not in set(table["dynamics"])  # shown by its full name
+    assert any("validation (`val`), where every hyperparameter choice" in t for t in messages(at, "caption"))
+
+
+def test_overview_without_validation_rows(open_app, results_without_val):
+    at = open_app(results_without_val, OVERVIEW)
+    table = at.dataframe[0].value
+    assert set(table["dynamics"]) == {"train", "test"}
     assert list(table["dynamics"][:2]) == ["train", "test"]
 
 
@@ -140,13 +176,51 @@ def test_experts_page_draws_demos_and_curves(open_app, complete_results):
     at = open_app(complete_results, EXPERTS)
     figures = charts(at)
     titles = [fig["layout"]["title"]["text"] for fig in figures]
-    assert sum("layout, trajectory 0" in t for t in titles) == 2  # gridworld train + test
-    assert sum("dynamics, trajectory 0" in t for t in titles) == 2  # pointmass train + test
+    # gridworld and pointmass: train, validation, test, in that order
+    assert [t for t in titles if "layout, trajectory 0" in t] == [
+        f"{d} layout, trajectory 0" for d in ("train", "validation", "test")
+    ]
+    assert [t for t in titles if "dynamics, trajectory 0" in t] == [
+        f"{d} dynamics, trajectory 0" for d in ("train", "validation", "test")
+    ]
     assert sum("training curve" in t for t in titles) == 4  # one per env
+    curve = next(fig for fig in figures if fig["layout"]["title"]["text"] == "CartPole: PPO expert training curve")
+    names = [t["name"] for t in curve["data"]]
+    assert names == ["train dynamics", "validation dynamics", "test dynamics"]
+    assert len({t["line"]["color"] for t in curve["data"]}) == 3
+    captions = messages(at, "caption")
+    assert "Validation: every hyperparameter choice is made here." in captions
+    assert "Test: reported only, never used to choose." in captions
     metrics = at.dataframe[0].value
     assert set(metrics["env"]) == {"gridworld", "reacher", "pointmass", "cartpole"}
+    assert list(metrics.loc[metrics["env"] == "reacher", "dynamics"]) == ["train", "validation", "test"]
     assert {"expert_return", "random_return", "oracle_return"} <= set(metrics.columns)
     assert "note" not in metrics.columns  # non-numeric keys are not metrics
+
+
+def test_experts_page_without_validation(open_app, results_without_val):
+    at = open_app(results_without_val, EXPERTS)
+    titles = [fig["layout"]["title"]["text"] for fig in charts(at)]
+    grid = [t for t in titles if "layout, trajectory 0" in t]
+    assert grid == ["train layout, trajectory 0", "test layout, trajectory 0"]
+    assert sum("dynamics, trajectory 0" in t for t in titles) == 2
+    curve = figures_by_title(at)["Gridworld: PPO expert training curve"]
+    assert [t["name"] for t in curve["data"]] == ["train dynamics", "test dynamics"]
+    metrics = at.dataframe[0].value
+    assert set(metrics["dynamics"]) == {"train", "test"}
+
+
+def test_experts_validation_selector(open_app, complete_results):
+    at = open_app(complete_results, EXPERTS)
+    at.number_input(key="grid-val-of-6").set_value(3).run()
+    assert not at.exception
+    grid = figures_by_title(at)["validation layout, trajectory 3"]
+    demos = np.load(complete_results / "experts" / "gridworld" / "trajectories.npz")
+    steps = int((demos["val_agent"][3] >= 0).all(axis=1).sum())
+    path = trace(grid, "agent")
+    np.testing.assert_array_equal(plotly_array(path["x"]), demos["val_agent"][3, :steps, 1])
+    walls = grid["data"][0]  # the floor/wall heatmap is drawn first
+    np.testing.assert_array_equal(plotly_array(walls["z"]), demos["val_walls"].astype(int))
 
 
 def test_experts_trajectory_selector(open_app, complete_results):
@@ -174,9 +248,10 @@ def test_experts_missing_files_are_named_per_section(open_app, complete_results)
     assert any("reacher/curve_test.csv" in text for text in infos)
     assert any("pointmass/trajectories.npz" in text for text in infos)
     figures = {fig["layout"]["title"]["text"]: fig for fig in charts(at)}
-    assert len(figures) == 6  # 8 less the two point-mass demo figures
-    # The reacher curve still shows its train line.
-    assert [t["name"] for t in figures["Reacher: PPO expert training curve"]["data"]] == ["train dynamics"]
+    assert len(figures) == 7  # 10 less the three point-mass demo figures
+    # The reacher curve still shows its train and validation lines.
+    names = [t["name"] for t in figures["Reacher: PPO expert training curve"]["data"]]
+    assert names == ["train dynamics", "validation dynamics"]
 
 
 @pytest.mark.parametrize(
@@ -185,6 +260,8 @@ def test_experts_missing_files_are_named_per_section(open_app, complete_results)
         ("gridworld/trajectories.npz", b"PK not a zip", "not a readable .npz"),
         ("cartpole/curve_train.csv", b"update,steps\n1,2\n", "header lacks env_steps, true_return"),
         ("reacher/metrics.json", b'{"env": "reacher", "train": {}}', '"test" to be an object'),
+        ("reacher/metrics.json", b'{"env": "reacher", "train": {}, "val": 3, "test": {}}', '"val" to be an object'),
+        ("cartpole/curve_val.csv", b"update,env_steps\n1,2\n", "header lacks true_return"),
     ],
 )
 def test_experts_malformed_file_is_named(open_app, complete_results, path, content, reason):
@@ -203,6 +280,26 @@ def test_experts_wrong_array_dtype_is_named(open_app, complete_results):
     at = open_app(complete_results, EXPERTS)
     errors = messages(at, "error")
     assert len(errors) == 1 and "trajectories.npz" in errors[0] and "train_walls has dtype float32" in errors[0]
+
+
+@pytest.mark.parametrize(
+    ("file", "edit", "reason"),
+    [
+        ("gridworld", {"val_walls": np.zeros((5, 5), dtype=np.float32)}, "val_walls has dtype float32"),
+        ("gridworld", {"val_agent": None}, "lacks array 'val_agent'"),
+        ("pointmass", {"val_obstacle": np.zeros(2, dtype=np.float32)}, "val_obstacle has shape (2,)"),
+        ("pointmass", {"val_goal": None}, "lacks array 'val_goal'"),
+    ],
+)
+def test_experts_malformed_validation_arrays_are_named(open_app, complete_results, file, edit, reason):
+    """A file that has validation arrays must hold all of them, well formed, like train and test."""
+    path = complete_results / "experts" / file / "trajectories.npz"
+    arrays = {**np.load(path), **edit}
+    np.savez(path, **{key: value for key, value in arrays.items() if value is not None})
+    at = open_app(complete_results, EXPERTS)
+    assert not at.exception
+    errors = messages(at, "error")
+    assert len(errors) == 1 and f"{file}/trajectories.npz" in errors[0] and reason in errors[0], errors
 
 
 def test_overview_with_files_but_no_rows(open_app, empty_results):
@@ -286,19 +383,30 @@ def test_curves_final_numbers(open_app, complete_results):
         keys = (stage, "gridworld", method, dynamics)
         return [r["normalized_return"] for r in rows if (r["stage"], r["env"], r["method"], r["dynamics"]) == keys]
 
-    test = values("transfer", "airl", "test")
+    def shown(values):
+        return f"{statistics.mean(values):.4g} ± {statistics.stdev(values) / math.sqrt(len(values)):.2g}"
+
     at = open_app(complete_results, CURVES)
     table = at.dataframe[0].value  # the Gridworld tab comes first
     assert list(zip(table["method"], table["dynamics"], table["stage"], strict=True)) == [
-        ("EvIL", "train", "online"), ("EvIL", "test", "transfer"), ("BC", "train", "online"),
-        ("BC", "test", "transfer"), ("AIRL", "train", "online"), ("AIRL", "test", "transfer"),
-        ("expert", "train", "experts"), ("expert", "test", "experts"),
-        ("random", "train", "experts"), ("random", "test", "experts"),
+        ("EvIL", "train", "online"), ("EvIL", "validation", "transfer"), ("EvIL", "test", "transfer"),
+        ("BC", "train", "online"), ("BC", "validation", "transfer"), ("BC", "test", "transfer"),
+        ("AIRL", "train", "online"), ("AIRL", "validation", "transfer"), ("AIRL", "test", "transfer"),
+        ("expert", "train", "experts"), ("expert", "validation", "experts"), ("expert", "test", "experts"),
+        ("random", "train", "experts"), ("random", "validation", "experts"), ("random", "test", "experts"),
     ]  # fmt: skip
-    airl = table[(table["method"] == "AIRL") & (table["dynamics"] == "test")].iloc[0]
-    assert airl["normalized return"] == f"{statistics.mean(test):.4g} ± {statistics.stdev(test) / math.sqrt(3):.2g}"
-    # The online stage's test-dynamics rows are not the transfer result and are left out.
-    assert len(values("online", "airl", "test")) == 3
+    airl = table[table["method"] == "AIRL"].set_index("dynamics")
+    assert airl.loc["test", "normalized return"] == shown(values("transfer", "airl", "test"))
+    assert airl.loc["validation", "normalized return"] == shown(values("transfer", "airl", "val"))
+    # The online stage's test-dynamics rows and the transfer stage's train rows are not final numbers.
+    assert len(values("online", "airl", "test")) == 3 and len(values("transfer", "airl", "train")) == 3
+    assert any("validation dynamics (where every hyperparameter choice" in t for t in messages(at, "caption"))
+
+
+def test_curves_final_numbers_without_validation(open_app, results_without_val):
+    at = open_app(results_without_val, CURVES)
+    table = at.dataframe[0].value
+    assert list(table["dynamics"][:2]) == ["train", "test"] and "validation" not in set(table["dynamics"])
 
 
 def test_curves_missing_method_names_its_stage(open_app, complete_results):
@@ -344,8 +452,16 @@ def test_rewards_page_draws_each_layout_and_stage_beside_the_truth(open_app, com
     grid = {title: fig for title, fig in figures.items() if "stage" in title}
     stages = ("stage 0", "stage 1")
     expected = {f"true reward, {s}" for s in stages}
-    expected |= {f"EvIL, {layout} layout, {s}" for layout in ("train", "test") for s in stages}
+    expected |= {f"EvIL, {layout} layout, {s}" for layout in ("train", "validation", "test") for s in stages}
     assert set(grid) == expected
+    # Per stage: the truth, then train, validation and test, left to right.
+    assert [t for t in grid if t.endswith("stage 0")] == [
+        "true reward, stage 0",
+        *(f"EvIL, {d} layout, stage 0" for d in ("train", "validation", "test")),
+    ]
+    validation = grid["EvIL, validation layout, stage 0"]
+    np.testing.assert_allclose(plotly_array(trace(validation, "reward")["customdata"]), maps["val_stage0"])
+    assert np.isnan(heatmap(validation)[maps["val_walls"]]).all()
     for title, fig in grid.items():
         z = heatmap(fig)
         assert z.shape == (5, 5) and np.nanmin(z) == 0.0 and np.nanmax(z) == 1.0, title  # min-max scaled
@@ -358,6 +474,12 @@ def test_rewards_page_draws_each_layout_and_stage_beside_the_truth(open_app, com
     reacher = {title for title in figures if "stage" not in title}
     assert reacher == {"true reward", "EvIL seed 0"}
     assert any("min-max scaled" in text for text in messages(at, "caption"))
+
+
+def test_rewards_page_without_validation(open_app, results_without_val):
+    at = open_app(results_without_val, REWARDS)
+    grid = [title for title in figures_by_title(at) if "stage 1" in title]
+    assert grid == ["true reward, stage 1", "EvIL, train layout, stage 1", "EvIL, test layout, stage 1"]
 
 
 def test_rewards_method_and_seed_selectors(open_app, complete_results):
@@ -388,6 +510,9 @@ def test_rewards_missing_method_names_its_stage(open_app, complete_results):
         ("gridworld-evil/reward_maps_seed0.npz", None, "not a readable .npz"),
         ("gridworld-evil/reward_maps_seed0.npz", {"test_stage1": np.zeros((4, 5))}, "test_stage1 has shape (4, 5)"),
         ("gridworld-evil/reward_maps_seed0.npz", {"goals": np.array([[0, 9], [4, 0]])}, "goals should be"),
+        ("gridworld-evil/reward_maps_seed0.npz", {"val_stage1": np.zeros((4, 5))}, "val_stage1 has shape (4, 5)"),
+        ("gridworld-airl/reward_maps_seed0.npz", {"val_walls": np.zeros((4, 5), bool)}, "val_walls (4, 5)"),
+        ("gridworld-evil/reward_maps_seed0.npz", {"val_stage0": None}, "lacks array 'val_stage0'"),
         ("reacher-evil/reward_maps_seed0.npz", {"learned": np.zeros((41, 40))}, "learned has shape (41, 40)"),
         ("reacher-evil/reward_maps_seed0.npz", {"x": np.arange(41)}, "x has dtype int64, expected float"),
     ],
@@ -397,8 +522,11 @@ def test_rewards_malformed_npz_names_the_file(open_app, complete_results, path, 
     if edit is None:
         file.write_bytes(b"PK not a zip")
     else:
-        np.savez(file, **{**np.load(file), **edit})
+        arrays = {**np.load(file), **edit}
+        np.savez(file, **{key: value for key, value in arrays.items() if value is not None})
     at = open_app(complete_results, REWARDS)
+    if path.startswith("gridworld-airl"):
+        at.radio(key="rw-gridworld-method").set_value("airl").run()
     assert not at.exception
     errors = messages(at, "error")
     assert len(errors) == 1 and path in errors[0] and reason in errors[0], errors
