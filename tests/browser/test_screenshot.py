@@ -202,8 +202,8 @@ def test_dashboard_renders_in_chromium(tmp_path):
     for name, state in (("Experts & demos", experts), ("Overview", overview)):
         assert not state["exceptions"] and not state["errors"], (name, state)
     assert overview["tables"] == 1 and overview["plots"] == 0
-    # The first tab shows two gridworld demos and one training curve.
-    assert experts["tables"] == 1 and experts["plots"] == 3 == experts["drawn"], experts
+    # The first tab shows three gridworld demos (train, validation, test layouts) and one training curve.
+    assert experts["tables"] == 1 and experts["plots"] == 4 == experts["drawn"], experts
 
     pixels = _rgb(shot)
     assert pixels.shape == (HEIGHT, WIDTH, 3)
