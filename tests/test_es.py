@@ -420,18 +420,8 @@ def test_strategies_by_name_minimise_a_quadratic(name):
 TARGETS = jnp.asarray([-0.6, 0.1, 0.7])
 
 
-class ContinuousBandit(environment.Environment):
+class ContinuousBandit(ContextBandit):
     """The bandit with a 1-d action in [-1, 1]: the expert plays TARGETS[context]; reward −(a − target)²."""
-
-    def __eq__(self, other):
-        return type(other) is type(self)
-
-    def __hash__(self):
-        return hash(type(self))
-
-    @property
-    def default_params(self):
-        return BanditParams()
 
     def reset_env(self, key, params):
         context = jax.random.randint(key, (), 0, CONTEXTS)
