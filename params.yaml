@@ -109,11 +109,13 @@ evil:
     # finishing fast and never finishing, the fitness is flat on each side (benchmarks/offset_scan.py), and one
     # start in three settled on the wrong side (see the issue note).
     restarts: {count: 2, select_at: 10, window: 5, mirror: true}
-    # 10 Adam steps of 1e-3 per generation zero the weights the train layout never exercises (the wall channel),
-    # so a wall on the test layout reads as neutral. CHOSEN ON THE TEST LAYOUT in the first pass (probe seeds 6-10:
-    # test 0.50 vs 0.15 for lr 1e-4): still to be re-chosen on the validation layout (rows dynamics: val).
-    # Adam moves every weight ~lr per step whatever l1 is (l1 nearly inert); `optimizer: sgd` is Algorithm 1's.
-    distill: {enabled: true, steps: 10, lr: 0.001, l1: 0.0001, optimizer: adam}
+    # 10 Adam steps per generation pull the weights the train layout never exercises (the wall channel) to zero,
+    # so a wall reads as neutral. lr CHOSEN ON THE VALIDATION LAYOUT (`python benchmarks/evil_probe.py gridworld
+    # evil.gridworld.distill.lr=<lr> --seeds <s>`, probe seeds 100-101, rule: highest mean val normalised return):
+    # 3e-4: 0.669, 0.595 (val CE 2.81, 2.51); 1e-3 (the first pass's, chosen on test): 0.467, 0.113 (3.92, 5.01);
+    # 3e-3: 0.051, 0.081 (5.90, 5.43). Below 3e-4 was not probed. Adam moves every weight ~lr per step whatever
+    # l1 is (l1 nearly inert); `optimizer: sgd` is Algorithm 1's plain gradient step, not used here.
+    distill: {enabled: true, steps: 10, lr: 0.0003, l1: 0.0001, optimizer: adam}
     # Linear in the one-hot grid (layers 0): a 2x64 tanh MLP (10.7k weights) barely moved with 16 members in 40
     # generations (train 0.69, test -0.06 on seed 0); the linear reward (101 weights): 0.86 / 0.94.
     reward: {hidden: 64, layers: 0, activation: tanh, state_action: false, init_scale: 1.0}

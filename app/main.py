@@ -28,9 +28,18 @@ PAGES = [
     st.Page("views/experts.py", title="Experts & demos", icon=":material/school:"),
     st.Page("views/curves.py", title="Training curves", icon=":material/show_chart:"),
     st.Page("views/rewards.py", title="Rewards", icon=":material/grid_on:"),
+    st.Page("views/sweeps.py", title="Sweeps", icon=":material/tune:"),
 ]
 
-st.set_page_config(page_title="EvIL dashboard", page_icon=":material/insights:", layout="wide")
+# A local file: an emoji or a :material/...: page icon makes the browser fetch its favicon from a CDN.
+ICON = Path(__file__).resolve().parent / "icon.png"
+
+st.set_page_config(page_title="EvIL dashboard", page_icon=str(ICON), layout="wide")
 page = st.navigation(PAGES)
 st.sidebar.caption(f"Results: `{data.results_dir()}`  \nSet `{data.RESULTS_ENV_VAR}` to read another folder.")
-page.run()
+problem = data.folder_problem()
+if problem is not None:
+    # One message for the whole folder instead of one per missing file; the navigation still works.
+    st.error(problem.message, icon=":material/folder_off:")
+else:
+    page.run()

@@ -149,9 +149,11 @@ def pointmass_figure(xy: np.ndarray, goals: np.ndarray, obstacle: np.ndarray, in
 
 def curves_figure(curves: dict[str, pd.DataFrame], title: str, titles: dict[str, str] | None = None) -> go.Figure:
     """True return against environment steps, one line per dynamics (the keys of ``curves``), named
-    ``"<titles[dynamics]> dynamics"`` (default: the key) and coloured by ``DYNAMICS_COLOURS``."""
+    ``"<titles[dynamics]> dynamics"`` (default: the key) and coloured by ``DYNAMICS_COLOURS``. Updates in which
+    no episode finished (NaN return) are dropped, so the line bridges them instead of breaking into dots."""
     fig = go.Figure()
     for dynamics, frame in curves.items():
+        frame = frame[frame["true_return"].notna()]
         fig.add_trace(
             go.Scatter(
                 x=frame["env_steps"],
@@ -192,7 +194,7 @@ def band_figure(
 ) -> go.Figure:
     """Mean over seeds as a line with a shaded ± standard-error band, one per entry of ``lines``.
 
-    lines: name -> the columns ``x, mean, se, seeds`` of ``app.data.curve_stats`` (se NaN: no band there).
+    lines: name -> the columns ``x, mean, se, seeds`` of ``app.curve_files.curve_stats`` (se NaN: no band there).
     The band is a closed polygon trace named ``"<name> ± se"``, drawn before its line and sharing its legend entry.
     """
     fig = go.Figure()

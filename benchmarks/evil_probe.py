@@ -43,7 +43,7 @@ def main() -> None:
     cfg = load_config(args.params, args.overrides)
     ecfg = getattr(cfg.evil, args.env)
     spec = make_env_from_config(cfg.envs, args.env)
-    demos = demos_of(args.env, "train", "demos")
+    demos = demos_of(spec, "train", "demos")
     evil_ = make_evil(ecfg, spec, demos, spec.train_params)
     for seed in args.seeds:
         start = time.time()

@@ -2,10 +2,12 @@
 
 The one mechanism for every resumable run (EvIL's runner, expert training): `run_chunked` advances a state of
 fixed structure chunk by chunk and writes it after each one as a checkpoint, one flax msgpack file holding
-`{"meta": <JSON text>, "state": <the state>}`. The resume rule (`load_checkpoint`): a checkpoint resumes only
-the run it was written for (`meta`: the settings, key and length that fix the run, checked on resume: other
-settings raise, naming the file and the setting); one that cannot be read (truncated, another structure, another
-format) is worth nothing: it is deleted with a message on stderr and the run starts afresh.
+`{"meta": <JSON text>, "digest": <of the state's bytes>, "state": <the state>}`. The resume rule
+(`load_checkpoint`): a checkpoint resumes only the run it was written for (`meta`: the settings, key and length
+that fix the run, checked on resume: other settings raise `ForeignCheckpoint`, naming the file and the setting;
+a stage whose file names are fingerprints discards it, see pipeline/online.py); one that cannot be read
+(truncated, another structure, another format, bytes changed: the digest) is worth nothing: it is deleted with a
+message on stderr and the run starts afresh.
 
 Files are keyed by a fingerprint of everything that determines the run (config, seed, input digests, the
 library's code), so a rerun with other settings finds another file rather than a stale one. Writes are atomic
@@ -30,6 +32,17 @@ from flax import serialization
 from evil.io import FileFormatError, load_params, save_params
 
 CHECKPOINTS = Path("checkpoints")
+
+
+class ForeignCheckpoint(ValueError):
+    """A readable checkpoint written for another run (other settings, key or length); `path` is the file."""
+
+    def __init__(self, path: Path, message: str):
+        super().__init__(message)
+        self.path = Path(path)
+
+    def __reduce__(self):  # picklable: it may cross from a worker process to the stage
+        return type(self), (self.path, str(self))
 
 
 @functools.cache
@@ -71,36 +84,48 @@ def _as_json(meta: dict | None) -> str:
     return json.dumps(meta or {}, sort_keys=True, default=str)
 
 
+def _digest(state_dict: Any) -> str:
+    return hashlib.sha256(serialization.msgpack_serialize(state_dict)).hexdigest()
+
+
 def save_checkpoint(path: str | Path, state: Any, meta: dict | None = None) -> Path:
-    """Write `state` (a pytree of arrays) and the `meta` it was run under as one checkpoint file, atomically."""
-    return save_params(path, {"meta": _as_json(meta), "state": state})
+    """Write `state` (a pytree of arrays) and the `meta` it was run under as one checkpoint file, atomically.
+    The digest of the state's bytes lets a resume tell a damaged file (a changed byte still parses) from a good one."""
+    digest = _digest(serialization.to_state_dict(state))
+    return save_params(path, {"meta": _as_json(meta), "digest": digest, "state": state})
 
 
 def load_checkpoint(path: str | Path, template: Any, meta: dict | None = None) -> Any | None:
     """The state saved in `path`, restored into the structure of `template`; None if there is no usable one.
 
-    Every entry of `meta` must equal the one the checkpoint was written with, else ValueError (naming the file and
-    the entry). A file that cannot be read as a checkpoint of `template`'s structure and shapes is deleted, with
-    a message on stderr, and None returned: the run starts afresh."""
+    Every entry of `meta` must equal the one the checkpoint was written with, else `ForeignCheckpoint` (a
+    ValueError naming the file and the entry). A file that cannot be read as a checkpoint of `template`'s
+    structure and shapes, or whose bytes changed, is deleted, with a message on stderr, and None returned: the run
+    starts afresh."""
     path = Path(path)
     if not path.exists():
         return None
     try:
         try:
-            saved_json = serialization.msgpack_restore(path.read_bytes())["meta"]
+            raw = serialization.msgpack_restore(path.read_bytes())
+            saved_json, digest = raw["meta"], raw["digest"]
             saved = json.loads(saved_json)
             if not isinstance(saved, dict):
                 raise TypeError(f"its meta is a {type(saved).__name__}, not a mapping")
+            if digest != _digest(raw["state"]):
+                raise ValueError("its state does not match its digest (bytes changed since it was written)")
         except Exception as exc:  # msgpack raises several types for corrupt input
             raise FileFormatError(f"{path}: not a checkpoint ({type(exc).__name__}: {exc})") from exc
         for name, value in json.loads(_as_json(meta)).items():
             if saved.get(name) != value:
-                raise ValueError(
+                raise ForeignCheckpoint(
+                    path,
                     f"{path}: checkpoint was written with a different {name}; "
-                    "delete it or pass the original settings to resume"
+                    "delete it or pass the original settings to resume",
                 )
         # Checkpoints may hold NaN by design (metrics of updates not run yet, an ES best fitness of inf).
-        return load_params(path, {"meta": saved_json, "state": template}, allow_nonfinite=True)["state"]
+        template = {"meta": saved_json, "digest": digest, "state": template}
+        return load_params(path, template, allow_nonfinite=True)["state"]
     except FileFormatError as exc:
         print(f"{exc}\ndiscarding the damaged checkpoint {path} and starting afresh", file=sys.stderr)
         path.unlink(missing_ok=True)

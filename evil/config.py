@@ -21,6 +21,7 @@ from evil.rewards import make_learned_reward
 from evil.schema import at_least, even, one_of, positive
 
 SCALES = ("cpu", "smoke", "paper")
+PROFILES = tuple(s for s in SCALES if s != "cpu")  # `profiles.<name>` keys: cpu is the base itself
 STRATEGIES = ("open_es", "snes", "cma_es", "sep_cma_es", "xnes")
 
 
@@ -229,5 +230,6 @@ class Config:
     evil: EvilEnvsConfig = field(default_factory=EvilEnvsConfig)
     transfer: TransferEnvsConfig = field(default_factory=TransferEnvsConfig)
     baselines: BaselinesConfig = field(default_factory=BaselinesConfig)
-    # Partial overlays per scale, e.g. profiles.smoke.experts.gridworld.num_updates; `cpu` is the base itself.
+    # Partial overlays per scale (names: PROFILES), e.g. profiles.smoke.experts.gridworld.num_updates; `cpu` is the
+    # base itself. evil.params checks every profile over the base, selected or not.
     profiles: dict[str, Any] = field(default_factory=dict)

@@ -27,10 +27,8 @@ import jax.numpy as jnp
 import numpy as np
 from flax import struct
 
-from evil.io import FileFormatError, load_json, load_npz, save_json, save_npz
-
-SCHEMA_VERSION = 1
-FIELDS = ("obs", "actions", "next_obs", "rewards", "mask")
+from evil.demo_checks import FIELDS, SCHEMA_VERSION, check_arrays, check_expected, check_meta
+from evil.io import load_json, load_npz, save_json, save_npz
 
 
 @struct.dataclass
@@ -208,61 +206,27 @@ def save_demos(path_stem: str | Path, demos: Demonstrations, **meta: Any) -> tup
     return npz, js
 
 
-REQUIRED_META = ("schema_version", "env", "dynamics", "env_params", "seed", "num_trajectories", "horizon")
+def load_demos(
+    path_stem: str | Path,
+    env: str | None = None,
+    *,
+    spec=None,
+    dynamics: str | None = None,
+    kind: str | None = None,
+    env_params=None,
+) -> Demonstrations:
+    """Load and validate `<stem>.npz` + `<stem>.json`; every error names the offending file.
 
-
-def load_demos(path_stem: str | Path, env: str | None = None) -> Demonstrations:
-    """Load and validate `<stem>.npz` + `<stem>.json`; every error names the offending file."""
+    What the caller expects is checked too: `env` (a name) or `spec` (an `EnvSpec`: name, observation size, action
+    type, size and range), `dynamics` (with `spec`, also their env params, or the given `env_params`) and `kind`
+    ("demos" | "heldout")."""
     stem = Path(path_stem)
     if stem.suffix in (".npz", ".json"):
         stem = stem.with_suffix("")
     npz_path, meta_path = stem.with_suffix(".npz"), stem.with_suffix(".json")
     meta = load_json(meta_path)
-    if not isinstance(meta, dict):
-        raise FileFormatError(f"{meta_path}: expected a JSON object of metadata, got {type(meta).__name__}")
-    missing = [k for k in REQUIRED_META if k not in meta]
-    if missing:
-        raise FileFormatError(f"{meta_path}: metadata is missing keys {missing}")
-    if meta["schema_version"] != SCHEMA_VERSION:
-        raise FileFormatError(
-            f"{meta_path}: schema_version {meta['schema_version']!r} is not supported (expected {SCHEMA_VERSION}); "
-            "regenerate the demonstrations with `dvc repro experts`"
-        )
-    if env is not None and meta["env"] != env:
-        raise FileFormatError(f"{meta_path}: demonstrations are for env {meta['env']!r}, expected {env!r}")
+    check_meta(meta_path, meta)
+    check_expected(meta_path, meta, env=env, spec=spec, dynamics=dynamics, kind=kind, env_params=env_params)
     data = load_npz(npz_path)
-    absent = [k for k in FIELDS if k not in data]
-    if absent:
-        raise FileFormatError(f"{npz_path}: missing arrays {absent} (found {sorted(data)})")
-    _check_arrays(npz_path, data, meta)
+    check_arrays(npz_path, data, meta, spec=spec)
     return Demonstrations.create(meta, **{k: data[k] for k in FIELDS})
-
-
-def _check_arrays(path: Path, data: dict[str, np.ndarray], meta: dict) -> None:
-    n, t = int(meta["num_trajectories"]), int(meta["horizon"])
-    obs = data["obs"]
-    if obs.ndim != 3 or obs.shape[:2] != (n, t):
-        raise FileFormatError(f"{path}: 'obs' has shape {obs.shape}, expected ({n}, {t}, obs_dim) per the metadata")
-    if data["next_obs"].shape != obs.shape:
-        raise FileFormatError(f"{path}: 'next_obs' has shape {data['next_obs'].shape}, expected {obs.shape}")
-    for k in ("rewards", "mask"):
-        if data[k].shape != (n, t):
-            raise FileFormatError(f"{path}: {k!r} has shape {data[k].shape}, expected ({n}, {t})")
-    act = data["actions"]
-    if act.shape[:2] != (n, t) or act.ndim not in (2, 3):
-        raise FileFormatError(f"{path}: 'actions' has shape {act.shape}, expected ({n}, {t}) or ({n}, {t}, A)")
-    expected = {
-        "obs": np.floating,
-        "next_obs": np.floating,
-        "rewards": np.floating,
-        "mask": np.bool_,
-        "actions": np.integer if act.ndim == 2 else np.floating,
-    }
-    for k, kind in expected.items():
-        if not np.issubdtype(data[k].dtype, kind):
-            raise FileFormatError(f"{path}: {k!r} has dtype {data[k].dtype}, expected {kind.__name__}")
-    for k in ("obs", "next_obs", "rewards", "actions"):
-        if np.issubdtype(data[k].dtype, np.floating) and not np.all(np.isfinite(data[k])):
-            raise FileFormatError(f"{path}: {k!r} contains NaN or inf")
-    if not data["mask"][:, 0].all():
-        raise FileFormatError(f"{path}: some trajectories are empty (mask[:, 0] is False)")

@@ -21,13 +21,13 @@ Its host runner (chunks, restarts, checkpoints, resume, progress) is `evil.runne
   true return; the fitness of the null reward R = 0: can the fitness tell the true reward from no reward at this
   length at all? (On Reacher at cpu scale it hardly can: `benchmarks/inner_loop_bound.py --rivals`.)
 
-Metrics row per generation: `generation`, `k`, `fitness` (per member), `fitness_mean/min/max`, `l1_before` /
-`l1_after` (‖θ_reward‖₁ of the new mean before / after distillation), `distill_mse`, `inner_updates` (cumulative
-rollouts of `ppo.steps_per_update` env steps: each inner loop's k PPO updates + `critic_warmup` warm-up updates),
-`env_steps` (cumulative, float32; exact int64 from `train_evil`); with diagnostics `mean_fitness`,
-`mean_true_return`, `true_fitness`, `true_reward_return`, `null_fitness` (the fitnesses use the members' fitness
-function, with the mean's genome, its reward zeroed for the null); with warm starts `warm_started`. True returns
-are the last finished-episode average PPO saw.
+Metrics row per generation: `generation`, `k`, `fitness` (per member; a non-finite one is ranked last:
+`evil.fitness_health`), `nonfinite_members`, `fitness_mean/min/max`, `l1_before` / `l1_after` (‖θ_reward‖₁ of the new
+mean before / after distillation), `distill_mse`, `inner_updates` (cumulative rollouts of `ppo.steps_per_update` env
+steps: each inner loop's k PPO updates + `critic_warmup` warm-up updates), `env_steps` (cumulative, float32; exact
+int64 from `train_evil`); with diagnostics `mean_fitness`, `mean_true_return`, `true_fitness`, `true_reward_return`,
+`null_fitness` (the fitnesses use the members' fitness function, with the mean's genome, its reward zeroed for the
+null); with warm starts `warm_started`. True returns are the last finished-episode average PPO saw.
 """
 
 from __future__ import annotations
@@ -50,6 +50,7 @@ from evil.demos import Demonstrations
 from evil.distill import demo_features, distill
 from evil.envs import EnvSpec
 from evil.fitness import FitnessFn, l1_norm, select_fitness
+from evil.fitness_health import count_nonfinite, finite_fitness
 from evil.obs_stats import masked_stats
 from evil.ppo import Agent, init_agent, make_policy, make_train
 from evil.rewards import LearnedReward
@@ -272,8 +273,7 @@ class Evil:
         g = state.generation
         k_ask, k_train, k_tell, k_warm = jax.random.split(jax.random.fold_in(key, g), 4)
         num_inner = self.inner_updates_at(g)
-        pop_size = self.cfg.population
-        mean = self.mean_genome(state)
+        pop_size, mean = self.cfg.population, self.mean_genome(state)
         population, es_state = self.strategy.ask(k_ask, state.es_state, self.es_params)
         batch = population
         if self.diagnostics:  # the reference agents ride along as three more members
@@ -281,15 +281,15 @@ class Evil:
             batch = jax.tree.map(lambda p, e: jnp.concatenate([p, e]), population, extra)
             batch = (batch, jnp.concatenate([jnp.zeros(pop_size, bool), use_true]))
         fit_all, ret_all = self.evaluate_population(state, batch, k_train, num_inner, data)
-        fitness = fit_all[:pop_size]
-        es_state, _ = self.strategy.tell(k_tell, population, fitness, es_state, self.es_params)
+        fitness = fit_all[:pop_size]  # as trained (NaN where PPO diverged); the ES ranks a non-finite one last
+        es_state, _ = self.strategy.tell(k_tell, population, finite_fitness(fitness), es_state, self.es_params)
         new_mean, dstats = self._distill_mean(self.strategy.get_mean(es_state), data)
         es_state = self._with_mean(es_state, new_mean)
 
         cost = num_inner + self.cfg.critic_warmup  # rollouts per inner loop
         updates = pop_size * cost
-        row = dict(generation=g, k=num_inner, fitness=fitness, fitness_mean=jnp.mean(fitness))
-        row.update(fitness_min=jnp.min(fitness), fitness_max=jnp.max(fitness), **dstats)
+        row = dict(generation=g, k=num_inner, fitness=fitness, nonfinite_members=count_nonfinite(fitness), **dstats)
+        row.update(fitness_mean=jnp.mean(fitness), fitness_min=jnp.min(fitness), fitness_max=jnp.max(fitness))
         if self.diagnostics:
             fit, ret = fit_all[pop_size:], ret_all[pop_size:]
             row.update(mean_fitness=fit[0], mean_true_return=ret[0], true_fitness=fit[1], true_reward_return=ret[1])

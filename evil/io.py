@@ -9,7 +9,6 @@ from __future__ import annotations
 import json
 import os
 import tempfile
-import zipfile
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -27,6 +26,7 @@ def _atomic_write(path: str | Path, write: Callable[[Any], None], mode: str = "w
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the mode open() would
         with os.fdopen(fd, mode) as fh:
             write(fh)
             fh.flush()
@@ -36,6 +36,19 @@ def _atomic_write(path: str | Path, write: Callable[[Any], None], mode: str = "w
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def _umask() -> int:
+    """The process umask, read without changing it where /proc allows (os.umask sets while it reads)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def _finite_or_null(obj: Any) -> Any:
@@ -71,8 +84,12 @@ def load_json(path: str | Path) -> Any:
     if not path.is_file():
         raise FileFormatError(f"{path}: file not found")
     try:
-        return json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        text = path.read_bytes()
+    except OSError as exc:
+        raise FileFormatError(f"{path}: cannot read the file ({exc.strerror or exc})") from exc
+    try:
+        return json.loads(text.decode("utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
         raise FileFormatError(f"{path}: not valid JSON ({exc})") from exc
 
 
@@ -88,7 +105,9 @@ def load_npz(path: str | Path) -> dict[str, np.ndarray]:
     try:
         with np.load(path, allow_pickle=False) as data:
             return {k: data[k] for k in data.files}
-    except (zipfile.BadZipFile, OSError, ValueError, EOFError) as exc:
+    except PermissionError as exc:
+        raise FileFormatError(f"{path}: cannot read the file ({exc.strerror or exc})") from exc
+    except Exception as exc:  # a damaged archive raises zipfile, zlib, OS and numpy errors alike
         raise FileFormatError(f"{path}: not a readable .npz archive (truncated or corrupt?): {exc}") from exc
 
 
@@ -104,7 +123,11 @@ def load_params(path: str | Path, template: Any, allow_nonfinite: bool = False) 
     if not path.is_file():
         raise FileFormatError(f"{path}: file not found")
     try:
-        restored = serialization.from_bytes(template, path.read_bytes())
+        blob = path.read_bytes()
+    except OSError as exc:
+        raise FileFormatError(f"{path}: cannot read the file ({exc.strerror or exc})") from exc
+    try:
+        restored = serialization.from_bytes(template, blob)
     except Exception as exc:  # msgpack raises several types for corrupt input
         raise FileFormatError(f"{path}: cannot restore parameters ({type(exc).__name__}: {exc})") from exc
     import jax
@@ -156,9 +179,61 @@ def save_reward(path_stem: str | Path, reward, params: Any, **meta: Any) -> tupl
     return save_params(stem.with_suffix(".msgpack"), params), save_json(stem.with_suffix(".json"), spec)
 
 
-def load_reward(path_stem: str | Path):
-    """-> (LearnedReward, params, meta). Errors name the file."""
-    from evil.networks import REWARD_BASES, RewardMLP
+def _check_reward_meta(path: Path, meta: Any) -> None:
+    """Types and values of a reward's metadata, so a bad file fails here and not inside flax."""
+    from evil.networks import ACTIVATIONS, REWARD_BASES
+
+    def count(x, low):
+        return isinstance(x, int) and not isinstance(x, bool) and x >= low
+
+    required = ("schema_version", "obs_dim", "action_dim", "discrete", "state_action", "hidden", "activation")
+    missing = [k for k in required if not isinstance(meta, dict) or k not in meta]
+    if missing:
+        raise FileFormatError(f"{path}: reward metadata is missing keys {missing}")
+    if meta["schema_version"] != 1 or isinstance(meta["schema_version"], bool):
+        raise FileFormatError(f"{path}: schema_version {meta['schema_version']!r} is not supported (expected 1)")
+    checks = {
+        "obs_dim": (lambda x: count(x, 1), "an integer >= 1"),
+        "action_dim": (lambda x: count(x, 1), "an integer >= 1"),
+        "discrete": (lambda x: isinstance(x, bool), "true or false"),
+        "state_action": (lambda x: isinstance(x, bool), "true or false"),
+        "hidden": (lambda x: isinstance(x, list) and all(count(h, 1) for h in x), "a list of layer widths >= 1"),
+        "activation": (lambda x: isinstance(x, str) and x in ACTIVATIONS, f"one of {sorted(ACTIVATIONS)}"),
+        "scale": (
+            lambda x: isinstance(x, int | float) and not isinstance(x, bool) and np.isfinite(x),
+            "a finite number",
+        ),
+        "env": (lambda x: isinstance(x, str), "a string"),
+    }
+    for key, (ok, what) in checks.items():
+        if key in meta and not ok(meta[key]):
+            raise FileFormatError(f"{path}: reward metadata {key!r} should be {what}, found {meta[key]!r}")
+    basis = meta.get("basis", "identity")  # rewards saved before the option existed are identity
+    if basis not in REWARD_BASES:
+        raise FileFormatError(f"{path}: reward basis {basis!r} is not one of {list(REWARD_BASES)}")
+
+
+def _check_reward_env(path: Path, meta: dict, env: str | None, spec) -> None:
+    """The reward against the env it is to be used on: its name, observation size and actions."""
+    want = env if env is not None else spec.name
+    if "env" not in meta:
+        raise FileFormatError(f"{path}: reward metadata has no 'env' key (expected {want!r}); cannot check it")
+    if meta["env"] != want:
+        raise FileFormatError(f"{path}: the reward was learned on {meta['env']!r}, expected env {want!r}")
+    if spec is None:
+        return
+    found = (meta["obs_dim"], meta["action_dim"], meta["discrete"])
+    expected = (spec.obs_dim, spec.action_dim, spec.discrete)
+    if found != expected:
+        raise FileFormatError(
+            f"{path}: the reward takes (obs_dim, action_dim, discrete) = {found}, env {spec.name!r} has {expected}"
+        )
+
+
+def load_reward(path_stem: str | Path, env: str | None = None, spec=None):
+    """-> (LearnedReward, params, meta). Errors name the file. With `env` (a name) or `spec` (an `EnvSpec`), the
+    reward must have been learned on that env, with its observation and action sizes."""
+    from evil.networks import RewardMLP
     from evil.rewards import LearnedReward
 
     stem = Path(path_stem)
@@ -166,17 +241,11 @@ def load_reward(path_stem: str | Path):
         stem = stem.with_suffix("")
     meta_path = stem.with_suffix(".json")
     meta = load_json(meta_path)
-    required = ("schema_version", "obs_dim", "action_dim", "discrete", "state_action", "hidden", "activation")
-    missing = [k for k in required if not isinstance(meta, dict) or k not in meta]
-    if missing:
-        raise FileFormatError(f"{meta_path}: reward metadata is missing keys {missing}")
-    if meta["schema_version"] != 1:
-        raise FileFormatError(f"{meta_path}: schema_version {meta['schema_version']!r} is not supported (expected 1)")
-    basis = meta.get("basis", "identity")  # rewards saved before the option existed are identity
-    if basis not in REWARD_BASES:
-        raise FileFormatError(f"{meta_path}: reward basis {basis!r} is not one of {list(REWARD_BASES)}")
+    _check_reward_meta(meta_path, meta)
+    if env is not None or spec is not None:
+        _check_reward_env(meta_path, meta, env, spec)
     reward = LearnedReward(
-        RewardMLP(tuple(meta["hidden"]), meta["activation"], basis=basis),
+        RewardMLP(tuple(meta["hidden"]), meta["activation"], basis=meta.get("basis", "identity")),
         int(meta["obs_dim"]),
         int(meta["action_dim"]),
         bool(meta["discrete"]),

@@ -22,8 +22,9 @@ from evil.config import EvilConfig
 from evil.demos import Demonstrations
 from evil.envs import EnvSpec
 from evil.es import Evil, EvilState, make_evil
+from evil.fitness_health import FitnessHealthError, check_rows, check_scores
 
-__all__ = ["remove_checkpoint", "selection_scores", "start_plan", "train_evil"]
+__all__ = ["FitnessHealthError", "remove_checkpoint", "selection_scores", "start_plan", "train_evil"]
 
 
 def start_plan(cfg: EvilConfig, key: jax.Array, start: int) -> tuple[jax.Array, bool]:
@@ -41,6 +42,8 @@ def selection_scores(start_fitness: np.ndarray, window: int) -> np.ndarray:
     `start_fitness` is `(generations, starts)` with NaN after selection (the `start_fitness` metric). A start
     whose fitness went non-finite in the window scores +inf: it is never kept over one that stayed finite."""
     ran = start_fitness[~np.isnan(start_fitness).all(axis=1)]
+    if not len(ran):  # every start's fitness NaN throughout: none scores (`check_scores` refuses to pick)
+        return np.full(start_fitness.shape[1], np.inf)
     scores = ran[-window:].mean(axis=0)
     return np.where(np.isfinite(scores), scores, np.inf)
 
@@ -58,7 +61,7 @@ def _empty_rows(evil: Evil, generations: int, starts: int = 1) -> dict[str, np.n
     return rows
 
 
-def _run(evil: Evil, key, generations: int, checkpoint, meta: dict, on_chunk, negate=False, init=None):
+def _run(evil: Evil, key, generations: int, checkpoint, meta: dict, on_chunk, negate=False, init=None, where=""):
     """One ES run of `key` to `generations`, chunked and checkpointed -> (final EvilState, metric rows).
 
     Without `init` it is one start, fresh from `key` (its reward negated if `negate`); with it, the run of all
@@ -81,6 +84,8 @@ def _run(evil: Evil, key, generations: int, checkpoint, meta: dict, on_chunk, ne
         if "start" in rows:
             rows["start"][begin:end] = rows["start"][0]
             rows["start_fitness"][begin:end] = np.nan
+        # Raised before `run_chunked` writes this chunk's checkpoint: the last good one stays.
+        check_rows(rows, begin, end, evil.cfg.population, where)
         chunk_rows.update({k: v[begin:end] for k, v in rows.items()})
         return {"evil": state, "rows": rows}
 
@@ -129,6 +134,11 @@ def train_evil(
     selection: the sum over starts at that generation), and carry `start` (the kept start) and `start_fitness`
     (generations × R: each start's ES-mean fitness up to selection, NaN after). `on_chunk` sees each start's
     chunks too; its generation restarts from 0 with every start.
+
+    Fitness health (`evil.fitness_health`): a member with a non-finite fitness ranks last and is counted in
+    `nonfinite_members`; a generation whose every member is non-finite, `FLAT_GENERATIONS` generations running with
+    one fitness for all members, or start selection with no finite score raise `FitnessHealthError` (a
+    ConfigError naming the likely keys), the checkpoint left at the last good chunk.
     """
     if evil is not None and evil.cfg != cfg:
         raise ValueError("train_evil: `evil` was built from another config than `cfg`")
@@ -153,9 +163,11 @@ def _select_start(evil: Evil, key, meta, generations, checkpoint, on_chunk) -> d
         sub = None if checkpoint is None else Path(f"{checkpoint}.start{i}")
         run_key, negate = start_plan(evil.cfg, key, i)
         sub_meta = {**meta, "key": key_list(run_key), "negated": negate, "generations": until}
-        runs.append(_run(evil, run_key, until, sub, sub_meta, on_chunk, negate=negate))
+        runs.append(_run(evil, run_key, until, sub, sub_meta, on_chunk, negate=negate, where=f"ES start {i}"))
     fitness = np.stack([_selection_fitness(h) for _, h in runs], axis=1).astype(np.float32)
-    kept = int(np.argmin(selection_scores(fitness, r.window)))
+    scores = selection_scores(fitness, r.window)
+    check_scores(scores)  # argmin over all-inf scores would keep start 0 on nothing
+    kept = int(np.argmin(scores))
     state, history = runs[kept]
     updates = sum(h["inner_updates"].astype(np.int64) for _, h in runs)
     rows = _empty_rows(evil, generations, r.count)

@@ -59,16 +59,17 @@ def _check_value(rule: dict, value, where: str, key: str) -> None:
             raise ConfigError(f"{where}: key '{key}': expected an even number (antithetic pairs), {found}")
 
 
-def validate(cls: type, obj, where: str, path: str = "") -> None:
-    """Check every field of `obj` (laid out as dataclass `cls`) against its range, depth first in field order."""
+def validate(cls: type, obj, where: str, path: str = "", show=None) -> None:
+    """Check every field of `obj` (laid out as dataclass `cls`) against its range, depth first in field order.
+
+    Every number must be finite, ranged or not. `show(key)`, if given, is how a key is named in the message
+    (`evil.params` names a value a profile sets by its line in that profile)."""
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):
         value = getattr(obj, f.name)
         key = f"{path}{f.name}"
         sub = hints[f.name]
         if dataclasses.is_dataclass(sub):
-            validate(sub, value, where, key + ".")
+            validate(sub, value, where, key + ".", show)
             continue
-        rule = f.metadata.get("check")
-        if rule:
-            _check_value(rule, value, where, key)
+        _check_value(f.metadata.get("check", {}), value, where, show(key) if show else key)

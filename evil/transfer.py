@@ -110,35 +110,67 @@ def random_return(spec, env_params, key, episodes: int) -> float:
     return float(jax.jit(lambda k: episode_returns(spec.env, env_params, act, k, episodes).mean())(key))
 
 
+class OverrideError(ValueError):
+    """A `field=value` env override that does not fit the env's parameters; the CLI reports it as a usage error."""
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer (>= 1), got {value}")
+    return value
+
+
+def _check_override(key: str, value: str, parsed, arr: np.ndarray) -> None:
+    """The values an override may take beyond its shape: integral ints, true/false bools, finite floats."""
+    flat = np.asarray(parsed, dtype=object).reshape(-1)
+    if arr.dtype == np.bool_ and not all(isinstance(v, bool) for v in flat):
+        raise OverrideError(f"{key}={value!r}: expected true or false")
+    if np.issubdtype(arr.dtype, np.integer) and not all(isinstance(v, int) and not isinstance(v, bool) for v in flat):
+        raise OverrideError(f"{key}={value!r}: expected an integer")
+    if np.issubdtype(arr.dtype, np.floating) and (any(isinstance(v, bool) for v in flat) or not np.isfinite(arr).all()):
+        raise OverrideError(f"{key}={value!r}: expected a finite number")
+    if key == "max_steps_in_episode" and int(arr.min()) < 1:
+        raise OverrideError(f"{key}={value!r}: an episode needs at least 1 step")
+
+
 def parse_env_overrides(spec, base_params, pairs: list[str]):
-    """`field=value` pairs onto EnvParams. Gridworld `walls` takes rows joined by '/', '#' for a wall."""
+    """`field=value` pairs onto EnvParams. Gridworld `walls` takes rows joined by '/', '#' for a wall.
+
+    Raises `OverrideError` naming the pair and what it expected."""
     fields = {f.name for f in dataclasses.fields(base_params)}
     changes = {}
     for pair in pairs:
         if "=" not in pair:
-            raise SystemExit(f"error: env override {pair!r} is not key=value")
+            raise OverrideError(f"env override {pair!r} is not key=value")
         key, value = pair.split("=", 1)
         if key not in fields:
-            raise SystemExit(f"error: {spec.name} has no env parameter {key!r}; valid: {sorted(fields)}")
+            raise OverrideError(f"{spec.name} has no env parameter {key!r}; valid: {sorted(fields)}")
+        current = np.asarray(getattr(base_params, key))
         if key == "walls":
             from evil.envs.gridworld import layout_from_strings
 
             try:
                 changes[key] = layout_from_strings(value.split("/"))
             except ValueError as exc:
-                raise SystemExit(f"error: walls={value!r}: {exc}") from exc
+                raise OverrideError(f"walls={value!r}: {exc}") from exc
+            if changes[key].shape != current.shape:
+                raise OverrideError(f"walls={value!r}: a {changes[key].shape} layout, expected {current.shape}")
             continue
-        parsed = yaml.safe_load(value)
-        current = np.asarray(getattr(base_params, key))
         try:
+            parsed = yaml.safe_load(value)
             changes[key] = jnp.asarray(parsed, dtype=current.dtype).reshape(current.shape)
-        except (TypeError, ValueError) as exc:
-            raise SystemExit(f"error: {key}={value!r}: expected shape {current.shape} of {current.dtype}") from exc
+        except (yaml.YAMLError, TypeError, ValueError, OverflowError) as exc:
+            raise OverrideError(f"{key}={value!r}: expected shape {current.shape} of {current.dtype}") from exc
+        _check_override(key, value, parsed, np.asarray(changes[key]))
     return base_params.replace(**changes)
 
 
 def main(argv: list[str] | None = None) -> None:
-    from evil.envs import DYNAMICS, make_env_from_config
+    from evil.envs import DYNAMICS, ENV_NAMES, make_env_from_config
     from evil.io import FileFormatError, load_json, load_reward
     from evil.params import ConfigError, load_config
 
@@ -149,12 +181,14 @@ def main(argv: list[str] | None = None) -> None:
         help=f"saved reward stem (<stem>.msgpack + <stem>.json), or {TRUE_REWARD!r}: the env's own reward, the "
         "reference a recovered one is judged against",
     )
-    ap.add_argument("--env", required=True, help="gridworld | pointmass | reacher | cartpole")
+    ap.add_argument("--env", required=True, choices=ENV_NAMES, help=" | ".join(ENV_NAMES))
     ap.add_argument("--dynamics", default="test", choices=DYNAMICS, help="base dynamics (default test)")
     ap.add_argument("--params", default="params.yaml", help="params file for the env and PPO settings")
-    ap.add_argument("--updates", type=int, default=None, help="PPO updates (default: transfer.<env>.num_updates)")
-    ap.add_argument("--seeds", type=int, default=3, help="fresh PPO agents to average (default 3)")
-    ap.add_argument("--episodes", type=int, default=1000, help="fresh episodes per agent (default 1000)")
+    ap.add_argument(
+        "--updates", type=_positive_int, default=None, help="PPO updates (default: transfer.<env>.num_updates)"
+    )
+    ap.add_argument("--seeds", type=_positive_int, default=3, help="fresh PPO agents to average (default 3)")
+    ap.add_argument("--episodes", type=_positive_int, default=1000, help="fresh episodes per agent (default 1000)")
     ap.add_argument("--demos", default=None, help="demonstrations stem for the cross-entropy")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("overrides", nargs="*", help="EnvParams overrides, e.g. torque_scale=5.0")
@@ -165,23 +199,25 @@ def main(argv: list[str] | None = None) -> None:
         if args.reward == TRUE_REWARD:
             reward, reward_params, meta = None, None, {}  # None: PPO trains on the env's reward
         else:
-            reward, reward_params, meta = load_reward(args.reward)
+            reward, reward_params, meta = load_reward(args.reward, spec=spec)  # its env and sizes too
         demos = None
         if args.demos:
             from evil.demos import load_demos
 
-            demos = load_demos(args.demos, env=args.env)
-    except (ConfigError, FileFormatError, ValueError) as exc:
+            demos = load_demos(args.demos, spec=spec)  # any dynamics: the user picks what to compare with
+        base = spec.params(args.dynamics)
+    except (ConfigError, FileFormatError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         raise SystemExit(2) from exc
-    if meta.get("env") not in (None, args.env):
-        print(f"error: {args.reward}: the reward was learned on {meta['env']!r}, not {args.env!r}", file=sys.stderr)
-        raise SystemExit(2)
-    base = spec.params(args.dynamics)
-    env_params = parse_env_overrides(spec, base, args.overrides)
+    except ValueError as exc:  # the env's own checks (unknown dynamics, options)
+        ap.error(str(exc))
+    try:
+        env_params = parse_env_overrides(spec, base, args.overrides)
+    except OverrideError as exc:
+        ap.error(str(exc))
     tcfg = getattr(cfg.transfer, args.env)
     ppo_cfg = tcfg.ppo
-    updates = args.updates or tcfg.num_updates
+    updates = tcfg.num_updates if args.updates is None else args.updates
     key = jax.random.PRNGKey(args.seed)
     k_train, k_eval, k_rand = jax.random.split(key, 3)
     if reward is not None and tcfg.reward_rule == "true_mean_abs":  # the pipeline judge's rule, when it can apply
@@ -192,7 +228,12 @@ def main(argv: list[str] | None = None) -> None:
         stem = Path("data/experts") / args.env / "train_demos"
         factor = 1.0
         if stem.with_suffix(".npz").exists():
-            factor = judge_factor(reward, reward_params, load_demos(stem, env=args.env))
+            try:  # the pipeline judge's train demos: the train dynamics of this env, or the factor means nothing
+                train_demos = load_demos(stem, spec=spec, dynamics="train", kind="demos")
+            except FileFormatError as exc:
+                print(f"error: {exc}", file=sys.stderr)
+                raise SystemExit(2) from exc
+            factor = judge_factor(reward, reward_params, train_demos)
         print(f"judge's reward factor ({tcfg.reward_rule} over {stem}): {factor:.4g}")
         reward, reward_params = Rescaled(reward), (reward_params, jnp.asarray(factor, jnp.float32))
     agents, _ = train_on_reward(spec, env_params, reward, reward_params, ppo_cfg, updates, k_train, args.seeds)

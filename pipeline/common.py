@@ -5,14 +5,17 @@ from __future__ import annotations
 import argparse
 import multiprocessing
 import os
+import shutil
 import sys
 import time
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from evil.checkpoint import CHECKPOINTS
 from evil.config import Config
 from evil.contract import summary_doc, summary_row
+from evil.fitness_health import FitnessHealthError
 from evil.io import FileFormatError, save_json
 from evil.params import ConfigError, load_config
 
@@ -37,11 +40,15 @@ def parse_args(stage: str, targets: Iterable[str], argv: list[str] | None = None
 
 
 def run_main(fn, stage: str, targets: Iterable[str], argv: list[str] | None = None) -> None:
-    """Parse, run `fn(target, cfg)`, and turn file-format problems into one clear line and exit code 2."""
+    """Parse, run `fn(target, cfg)`, and turn a bad input file into one clear line and exit code 2; an ES whose
+    fitness carries no signal (`FitnessHealthError`, found at run time) into one line and exit code 1."""
     target, cfg = parse_args(stage, targets, argv)
     try:
         fn(target, cfg)
-    except FileFormatError as exc:
+    except FitnessHealthError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        raise SystemExit(1) from exc
+    except (FileFormatError, ConfigError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         raise SystemExit(2) from exc
 
@@ -89,13 +96,15 @@ class Progress:
 
 
 def workers(tasks: int) -> int:
-    """Processes for `tasks` independent seeds: `EVIL_WORKERS` if set, else one per CPU core.
+    """Processes for `tasks` independent seeds: `EVIL_WORKERS` if set, else every task at once, up to two per core.
 
-    Each XLA CPU process computes on one core (single-threaded Eigen, see evil/_xla.py), so on a 2-core machine a
-    stage's seeds run two at a time."""
+    Each XLA CPU process computes on one core (single-threaded Eigen, see evil/_xla.py). A stage's seeds take
+    about equally long, so running them a core's worth at a time leaves cores idle in the last round (3 seeds on 2
+    cores: the third alone, one core idle for a third of the stage); started together they share the cores and
+    none idles. The cap of two per core bounds memory (each process holds its own JAX runtime, about 1 GB)."""
     raw = os.environ.get("EVIL_WORKERS", "")
     try:
-        n = int(raw) if raw else (os.cpu_count() or 1)
+        n = int(raw) if raw else 2 * (os.cpu_count() or 1)
     except ValueError as exc:
         raise SystemExit(f"error: EVIL_WORKERS={raw!r} is not a whole number") from exc
     return max(1, min(n, tasks))
@@ -105,7 +114,7 @@ def map_seeds(fn: Callable, seeds: Iterable[int]) -> list:
     """`[fn(seed) for seed in seeds]`, the seeds spread over `workers()` fresh processes; results in seed order.
 
     Every seed's run depends only on its own key, so the numbers are those of the serial loop. Any independent
-    tasks work the same way (the experts stage maps its two dynamics). `fn` must be picklable (a module-level
+    tasks work the same way (the experts stage maps its three dynamics). `fn` must be picklable (a module-level
     function or a `functools.partial` of one)."""
     seeds = list(seeds)
     n = workers(len(seeds))
@@ -113,8 +122,18 @@ def map_seeds(fn: Callable, seeds: Iterable[int]) -> list:
         return [fn(seed) for seed in seeds]
     # spawn, not fork: a forked JAX runtime (threads, compiled state) is not safe to reuse.
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(n, mp_context=ctx, initializer=_die_with_parent, initargs=(os.getpid(),)) as pool:
-        return list(pool.map(fn, seeds))
+    pool = ProcessPoolExecutor(n, mp_context=ctx, initializer=_die_with_parent, initargs=(os.getpid(),))
+    try:
+        results = list(pool.map(fn, seeds))
+    except BaseException:
+        # Interrupted (SIGINT) or a seed failed: stop the others now rather than wait for them (the executor's
+        # default), so no worker goes on working, or writing, after the stage has given up.
+        for proc in list(getattr(pool, "_processes", {}).values()):
+            proc.kill()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
+    return results
 
 
 def _die_with_parent(parent: int) -> None:
@@ -129,6 +148,44 @@ def _die_with_parent(parent: int) -> None:
     ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
     if os.getppid() != parent:  # the parent died before the request took hold
         os._exit(1)
+
+
+class Staging:
+    """A stage's outputs, written under `checkpoints/staging/<name>/` until every one exists, then moved into
+    place as one unit (`commit`). An interrupted stage leaves its old outputs as they were.
+
+    Paths are the final ones (relative, e.g. `data/...`, `results/...`) under `root`. `commit` first removes the
+    final `metrics.json` files (the markers the next stages read), moves every other file, then the markers: a
+    commit cut short leaves no metrics beside new files, which the next stage refuses, and a rerun commits again."""
+
+    MARKERS = ("metrics.json",)
+
+    def __init__(self, name: str):
+        self.root = CHECKPOINTS / "staging" / name
+        shutil.rmtree(self.root, ignore_errors=True)  # an interrupted run's leftovers: never committed
+
+    def commit(self) -> None:
+        files = sorted(p for p in self.root.rglob("*") if p.is_file())
+        moves = [(src, src.relative_to(self.root)) for src in files]
+        moves.sort(key=lambda m: m[1].name in self.MARKERS)  # markers last (stable: otherwise sorted)
+        for _, dst in moves:
+            if dst.name in self.MARKERS:
+                dst.unlink(missing_ok=True)
+        for src, dst in moves:
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            _move(src, dst)
+        shutil.rmtree(self.root, ignore_errors=True)
+
+
+def _move(src: Path, dst: Path) -> None:
+    """Rename `src` to `dst`; across file systems, copy next to `dst` first, so `dst` is never partial."""
+    try:
+        os.replace(src, dst)
+    except OSError:
+        tmp = dst.with_name(f".{dst.name}.staged.tmp")
+        shutil.copy2(src, tmp)
+        os.replace(tmp, dst)
+        src.unlink()
 
 
 def config_seed(cfg: Config) -> int:

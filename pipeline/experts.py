@@ -6,7 +6,9 @@ Writes, for each dynamics `d` in (train, val, test):
   data/experts/<env>/{d}_demos_n<k>.{npz,json} smaller demo sets (`demo_subsets`, e.g. one trajectory)
   data/experts/<env>/{d}_heldout.{npz,json}    held-out expert rollouts for evaluation
   results/experts/<env>/curve_{d}.csv          PPO training curve (update, env_steps, true_return)
-and results/experts/<env>/{metrics.json, trajectories.npz, summary_rows.json}.
+and results/experts/<env>/{metrics.json, trajectories.npz, summary_rows.json}. The workers write under a staging
+folder; the stage moves every file into place once all dynamics are done (`pipeline.common.Staging`), so an
+interrupted stage leaves no new demos beside old expert metrics.
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import dataclasses
 import functools
 import sys
 import time
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -34,6 +37,7 @@ from pipeline.common import (
     DATA,
     RESULTS,
     Progress,
+    Staging,
     config_seed,
     map_seeds,
     run_main,
@@ -92,16 +96,17 @@ def trajectories_for_app(spec: EnvSpec, demos_by_dyn: dict, params_by_dyn: dict,
 KEY_INDEX = {"train": 0, "test": 1, "val": 2}
 
 
-def expert_for_dynamics(env_name: str, cfg: Config, index: int) -> dict:
+def expert_for_dynamics(env_name: str, cfg: Config, index: int, root: Path = Path()) -> dict:
     """One dynamics (`DYNAMICS[index]`) of `experts@<env>`: train the expert (checkpointed), write its agent,
-    curve and demonstrations, and measure it. Returns its metrics, summary rows and the app's demos."""
+    curve and demonstrations (under `root`: the stage's staging folder), and measure it. Returns its metrics,
+    summary rows and the app's demos."""
     dyn = DYNAMICS[index]
     ecfg = getattr(cfg.experts, env_name)
     spec = make_env_from_config(cfg.envs, env_name)
     ppo_cfg = ecfg.ppo
     policy = make_policy(ppo_cfg, spec.action_dim, spec.discrete)
     seed = config_seed(cfg)
-    data_dir, res_dir = DATA / "experts" / env_name, RESULTS / "experts" / env_name
+    data_dir, res_dir = root / DATA / "experts" / env_name, root / RESULTS / "experts" / env_name
     episodes = cfg.evaluation.episodes
     env_params = spec.params(dyn)
     key = jax.random.fold_in(jax.random.PRNGKey(seed), KEY_INDEX[dyn])
@@ -202,15 +207,17 @@ def expert_for_dynamics(env_name: str, cfg: Config, index: int) -> dict:
 def run(env_name: str, cfg: Config) -> None:
     """Both dynamics, side by side in worker processes (`pipeline.common.map_seeds`), then the stage's files."""
     spec = make_env_from_config(cfg.envs, env_name)
-    res_dir = RESULTS / "experts" / env_name
-    results = map_seeds(functools.partial(expert_for_dynamics, env_name, cfg), range(len(DYNAMICS)))
+    params_by_dyn = {d: spec.params(d) for d in DYNAMICS}  # checked before any work, as are the config's values
+    staging = Staging(f"experts/{env_name}")
+    res_dir = staging.root / RESULTS / "experts" / env_name
+    results = map_seeds(functools.partial(expert_for_dynamics, env_name, cfg, root=staging.root), range(len(DYNAMICS)))
     by_dyn = dict(zip(DYNAMICS, results, strict=True))
     metrics = {"env": env_name, "seed": config_seed(cfg), **{d: r["metrics"] for d, r in by_dyn.items()}}
     demos_by_dyn = {d: r["demos"] for d, r in by_dyn.items()}
-    params_by_dyn = {d: spec.params(d) for d in DYNAMICS}
     save_npz(res_dir / "trajectories.npz", **trajectories_for_app(spec, demos_by_dyn, params_by_dyn))
     save_json(res_dir / "metrics.json", metrics)
     write_stage_summary(res_dir / "summary_rows.json", [row for r in results for row in r["rows"]])
+    staging.commit()
 
 
 def main(argv=None):

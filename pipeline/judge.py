@@ -70,9 +70,14 @@ def expert_reference(env: str, dynamics: str) -> tuple[float, float]:
     return float(m["expert_return"]), float(m["random_return"])
 
 
-def demos_of(env: str, dynamics: str, kind: str):
-    """The experts stage's `demos` (what methods learn from) or `heldout` (what the judges score against)."""
-    return load_demos(DATA / "experts" / env / f"{dynamics}_{kind}", env=env)
+def demos_of(env, dynamics: str, kind: str):
+    """The experts stage's `demos` (what methods learn from) or `heldout` (what the judges score against).
+
+    `env` is a name or, better, an `EnvSpec`: then the file's observation size, actions and env params are checked
+    against it too; either way its env, dynamics and kind must be the ones asked for."""
+    name = getattr(env, "name", env)
+    spec = None if isinstance(env, str) else env
+    return load_demos(DATA / "experts" / name / f"{dynamics}_{kind}", env=name, spec=spec, dynamics=dynamics, kind=kind)
 
 
 # ---------------------------------------------------------------------------------------------- the judges
@@ -88,12 +93,12 @@ def judge_reward(cfg: Config, spec, env_params, dynamics, reward_fn, reward_para
     k_train, k_eval = jax.random.split(key)
     factor = 1.0
     if tcfg.reward_rule == "true_mean_abs":
-        factor = judge_factor(reward_fn, reward_params, demos_of(spec.name, "train", "demos"))
+        factor = judge_factor(reward_fn, reward_params, demos_of(spec, "train", "demos"))
     scaled = (reward_params, jnp.asarray(factor, jnp.float32))
     agents, _ = train_on_reward(
         spec, env_params, Rescaled(reward_fn), scaled, ppo_cfg, tcfg.num_updates, k_train, tcfg.seeds
     )
-    heldout = demos_of(spec.name, dynamics, "heldout")
+    heldout = demos_of(spec, dynamics, "heldout")
     returns, ces = evaluate_agents(spec, env_params, ppo_cfg, agents, k_eval, cfg.evaluation.episodes, heldout)
     expert_r, random_r = expert_reference(spec.name, dynamics)
     return {
@@ -113,7 +118,7 @@ def judge_policy(cfg: Config, spec, env_params, dynamics, seed_dir: Path, key) -
     ppo_cfg = judge_ppo(cfg, spec.name)
     template = init_agent(ppo_cfg, jax.random.PRNGKey(0), spec.obs_dim, spec.action_dim, spec.discrete)
     agent = load_params(seed_dir / "agent.msgpack", template)
-    heldout = demos_of(spec.name, dynamics, "heldout")
+    heldout = demos_of(spec, dynamics, "heldout")
     # The judge's own evaluator (one program for every seed and dynamics), on a batch of one agent.
     batch = jax.tree.map(lambda x: x[None], agent)
     returns, ces = evaluate_agents(spec, env_params, ppo_cfg, batch, key, cfg.evaluation.episodes, heldout)
@@ -124,7 +129,7 @@ def judge_policy(cfg: Config, spec, env_params, dynamics, seed_dir: Path, key) -
 
 def judge_saved_reward(cfg: Config, spec, env_params, dynamics, seed_dir: Path, key) -> dict:
     """`judge_reward` on the reward a method saved in `<seed_dir>/reward.{msgpack,json}`."""
-    reward, params, _ = load_reward(seed_dir / "reward")
+    reward, params, _ = load_reward(seed_dir / "reward", spec=spec)
     return judge_reward(cfg, spec, env_params, dynamics, reward, params, key)
 
 

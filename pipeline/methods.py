@@ -19,6 +19,7 @@ import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -90,18 +91,28 @@ def _evil_for(env: str, cfg: Config):
     key = (env, repr(ecfg), repr(getattr(cfg.envs, env)))
     if key not in _BUILT:
         spec = make_env_from_config(cfg.envs, env)
-        demos = demos_of(env, "train", "demos")
+        demos = demos_of(spec, "train", "demos")
         _BUILT[key] = (spec, demos, make_evil(ecfg, spec, demos, spec.train_params))
     return _BUILT[key]
 
 
-def evil_seed(env: str, cfg: Config, seed: int) -> SeedResult:
-    """One seed of `online@<env>-evil`: train (checkpointed, resumable), save the reward and its maps, judge it."""
-    from evil.runner import remove_checkpoint, selection_scores, train_evil
+def evil_checkpoint(env: str, cfg: Config, seed: int) -> Path:
+    """The seed's checkpoint: kept until the stage's outputs are in place (pipeline.online removes it)."""
+    ecfg = getattr(cfg.evil, env)
+    demos_file = DATA / "experts" / env / "train_demos.npz"
+    env_cfg = dataclasses.asdict(getattr(cfg.envs, env))
+    fp = fingerprint(dataclasses.asdict(ecfg), env_cfg, seed, file_digest(demos_file))
+    return CHECKPOINTS / "online" / f"{env}-evil" / f"seed{seed}-{fp}"
+
+
+def evil_seed(env: str, cfg: Config, seed: int, root: Path = Path()) -> SeedResult:
+    """One seed of `online@<env>-evil`: train (checkpointed, resumable), save the reward and its maps (under
+    `root`: the stage's staging folder), judge it."""
+    from evil.runner import selection_scores, train_evil
 
     ecfg = getattr(cfg.evil, env)
     spec, demos, evil = _evil_for(env, cfg)
-    out_data, out_res = DATA / "online" / f"{env}-evil", RESULTS / "online" / f"{env}-evil"
+    out_data, out_res = root / DATA / "online" / f"{env}-evil", root / RESULTS / "online" / f"{env}-evil"
     key = jax.random.PRNGKey(seed)
     start = time.time()
     # Restarts: every start runs to the selection generation, then the kept one goes on.
@@ -113,13 +124,9 @@ def evil_seed(env: str, cfg: Config, seed: int) -> SeedResult:
         progress[0] = done if starts == 1 else progress[0] + len(rows["k"])
         bar.update(progress[0], f"fitness {float(np.mean(rows['mean_fitness'][-1:])):.3f} k={int(rows['k'][-1])}")
 
-    demos_file = DATA / "experts" / env / "train_demos.npz"
-    env_cfg = dataclasses.asdict(getattr(cfg.envs, env))
-    fp = fingerprint(dataclasses.asdict(ecfg), env_cfg, seed, file_digest(demos_file))
-    ckpt = CHECKPOINTS / "online" / f"{env}-evil" / f"seed{seed}-{fp}"
+    ckpt = evil_checkpoint(env, cfg, seed)
     state, hist = train_evil(ecfg, spec, demos, key, ecfg.generations, evil=evil, checkpoint=ckpt, on_chunk=on_chunk)
     wall = time.time() - start
-    remove_checkpoint(ckpt)  # finished: the checkpoint has served its purpose
     reward_params = evil.mean_genome(state)["reward"]
     save_reward(out_data / f"seed{seed}" / "reward", evil.reward, reward_params, env=env, method="evil", seed=seed)
     env_steps = int(hist["env_steps"][-1])
@@ -141,6 +148,7 @@ def evil_seed(env: str, cfg: Config, seed: int) -> SeedResult:
         "env_steps": hist["env_steps"],
         **{k: hist[k] for k in EVIL_DIAGNOSTICS if k in hist},
         "fitness_std": np.std(np.asarray(hist["fitness"]), axis=-1),  # the members' spread, each generation
+        "nonfinite_members": hist["nonfinite_members"],  # members whose fitness was NaN/inf (ranked last)
     }
     write_reward_maps(spec, evil.reward, reward_params, out_res / f"reward_maps_seed{seed}.npz")
     result = _result(env, "evil", seed, judged, env_steps, wall, extra, curves)
@@ -161,11 +169,11 @@ def _done(target: str, seed: int, result: SeedResult) -> SeedResult:
     return result
 
 
-def bc_seed(env: str, cfg: Config, seed: int) -> SeedResult:
-    """One seed of `online@<env>-bc`: fit the policy, save it, judge it directly."""
+def bc_seed(env: str, cfg: Config, seed: int, root: Path = Path()) -> SeedResult:
+    """One seed of `online@<env>-bc`: fit the policy, save it (under `root`), judge it directly."""
     spec = make_env_from_config(cfg.envs, env)
-    demos = demos_of(env, "train", "demos")
-    seed_dir = DATA / "online" / f"{env}-bc" / f"seed{seed}"
+    demos = demos_of(spec, "train", "demos")
+    seed_dir = root / DATA / "online" / f"{env}-bc" / f"seed{seed}"
     key = jax.random.PRNGKey(seed)
     start = time.time()
     # Blocking: a jitted call returns once dispatched, so the clock must wait for the result.
@@ -186,12 +194,12 @@ def bc_seed(env: str, cfg: Config, seed: int) -> SeedResult:
     return _done(f"{env}-bc", seed, _result(env, "bc", seed, judged, 0, wall, extra, curves))
 
 
-def airl_seed(env: str, cfg: Config, seed: int) -> SeedResult:
-    """One seed of `online@<env>-airl`: fit g and the generator on EvIL's budget, save both, judge g."""
+def airl_seed(env: str, cfg: Config, seed: int, root: Path = Path()) -> SeedResult:
+    """One seed of `online@<env>-airl`: fit g and the generator on EvIL's budget, save both (under `root`), judge g."""
     spec = make_env_from_config(cfg.envs, env)
-    demos = demos_of(env, "train", "demos")
+    demos = demos_of(spec, "train", "demos")
     target = f"{env}-airl"
-    seed_dir = DATA / "online" / target / f"seed{seed}"
+    seed_dir = root / DATA / "online" / target / f"seed{seed}"
     key = jax.random.PRNGKey(seed)
     start = time.time()
     evil_metrics = load_json(RESULTS / "online" / f"{env}-evil" / "metrics.json")
@@ -223,7 +231,7 @@ def airl_seed(env: str, cfg: Config, seed: int) -> SeedResult:
         disc_loss=np.asarray(m["disc_loss"]),
     )
     extra = {"iterations": acfg.iterations, "evil_env_steps": evil_steps}
-    write_reward_maps(spec, g, g_params, RESULTS / "online" / target / f"reward_maps_seed{seed}.npz")
+    write_reward_maps(spec, g, g_params, root / RESULTS / "online" / target / f"reward_maps_seed{seed}.npz")
     return _done(target, seed, _result(env, "airl", seed, judged, env_steps, wall, extra, curves))
 
 
@@ -232,7 +240,7 @@ def airl_seed(env: str, cfg: Config, seed: int) -> SeedResult:
 
 @dataclass(frozen=True)
 class Method:
-    seed: Callable[[str, Config, int], SeedResult]  # one seed of the online stage
+    seed: Callable[..., SeedResult]  # (env, cfg, seed, root=staging folder) -> one seed of the online stage
     judge_saved: Callable[..., dict]  # (cfg, spec, env_params, dynamics, seed_dir, key) -> judgement
 
 

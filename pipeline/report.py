@@ -48,9 +48,11 @@ def aggregate(rows: list[dict]) -> list[dict]:
 
 def run(results: Path = RESULTS) -> dict:
     rows, recovery = collect(results)
-    save_json(results / "summary.json", summary_doc(rows, recovery, aggregates=aggregate(rows)))
+    summary = summary_doc(rows, recovery, aggregates=aggregate(rows))
     claims = judge_all(Evidence(rows, results))
     read_claims(claims_doc(claims), results / "claims.json", reading=False)  # a judge's verdict is one of VERDICTS
+    # Both files once both exist: a failing claim judge leaves the old pair, never a new summary beside old claims.
+    save_json(results / "summary.json", summary)
     save_json(results / "claims.json", claims_doc(claims))
     for c in claims:
         print(f"[{c['verdict']}] {c['id']}: {c['evidence']}")

@@ -5,7 +5,7 @@ import jax
 import numpy as np
 import pytest
 
-from evil.checkpoint import load_checkpoint, remove_checkpoint, run_chunked, save_checkpoint
+from evil.checkpoint import ForeignCheckpoint, load_checkpoint, remove_checkpoint, run_chunked, save_checkpoint
 from evil.demos import train_expert
 from evil.envs import make_env
 from evil.ppo import PPOConfig
@@ -64,14 +64,14 @@ def test_a_checkpoint_of_other_settings_raises_naming_the_file_and_the_setting(t
     path = tmp_path / "run.msgpack"
     with pytest.raises(Interrupt):
         count(path, {"seed": 1, "config": {"lr": 0.1}}, on_chunk=interrupt_after(1))
-    with pytest.raises(ValueError, match=r"run\.msgpack: checkpoint was written with a different config"):
+    with pytest.raises(ForeignCheckpoint, match=r"run\.msgpack: checkpoint was written with a different config"):
         count(path, {"seed": 1, "config": {"lr": 0.2}})
     assert path.exists()  # not discarded: it may be exactly what the user meant to resume
 
 
 @pytest.mark.parametrize(
     "damage",
-    ["garbage", "truncated", "other shapes", "no meta"],
+    ["garbage", "truncated", "other shapes", "no meta", "a changed byte"],
 )
 def test_a_damaged_checkpoint_is_discarded_with_a_message_and_the_run_starts_afresh(tmp_path, capsys, damage):
     path, meta = tmp_path / "run.msgpack", {"seed": 1}
@@ -82,6 +82,12 @@ def test_a_damaged_checkpoint_is_discarded_with_a_message_and_the_run_starts_afr
         path.write_bytes(path.read_bytes()[:-7])
     elif damage == "other shapes":
         save_checkpoint(path, {"x": np.zeros(5, np.float32), "done": np.asarray(3, np.int32)}, meta)
+    elif damage == "a changed byte":  # still parses: only the digest tells
+        save_checkpoint(path, step(init(), 3), meta)
+        blob = bytearray(path.read_bytes())
+        at = blob.index(np.asarray(step(init(), 3)["x"]).tobytes())
+        blob[at] ^= 0x40
+        path.write_bytes(bytes(blob))
     else:  # a bare state, as an older format wrote it
         from evil.io import save_params
 

@@ -157,3 +157,125 @@ def test_policy_act_fn_samples_stochastically():
     act = policy_act_fn(make_policy(cfg, 3, True), agent)
     draws = jax.vmap(lambda k: act(k, np.zeros(4, np.float32), None))(jax.random.split(jax.random.PRNGKey(1), 300))
     assert len(np.unique(np.asarray(draws))) == 3
+
+
+# --- what the caller expects: the env's sizes and actions, the dynamics and their env params (issue 18) --------
+
+
+def _edit_meta(js, **changes):
+    meta = json.loads(js.read_text())
+    js.write_text(json.dumps({**meta, **changes}))
+
+
+def test_out_of_range_actions_are_named(tmp_path, grid_demos):
+    spec, d = grid_demos
+    npz, _ = _saved(tmp_path, d)
+    with np.load(npz) as f:
+        actions = f["actions"].copy()
+    actions[2, 1] = 7  # Gridworld has 4 actions
+    _rewrite_npz(npz, actions=actions)
+    with pytest.raises(FileFormatError, match=f"{npz}.*holds action 7.*'gridworld' has actions 0..3"):
+        load_demos(tmp_path / "demos", spec=spec)
+    actions[2, 1] = -1  # refused even when the caller gives no spec
+    _rewrite_npz(npz, actions=actions)
+    with pytest.raises(FileFormatError, match=f"{npz}.*holds -1"):
+        load_demos(tmp_path / "demos")
+
+
+def test_continuous_actions_for_a_discrete_env_are_named(tmp_path, grid_demos):
+    spec, d = grid_demos
+    npz, js = _saved(tmp_path, d)
+    _rewrite_npz(npz, actions=np.zeros((12, 30, 2), np.float32))
+    _edit_meta(js, discrete=False, action_dim=2)  # a self-consistent file, for the wrong env
+    with pytest.raises(FileFormatError, match=f"{npz}.*continuous, but env 'gridworld' has 4 discrete actions"):
+        load_demos(tmp_path / "demos", spec=spec)
+    continuous = make_env("reacher")
+    _edit_meta(js, env="reacher", obs_dim=8)
+    obs = np.zeros((12, 30, 8), np.float32)
+    _rewrite_npz(npz, actions=np.zeros((12, 30), np.int32), obs=obs, next_obs=obs)
+    with pytest.raises(FileFormatError, match=f"{npz}.*the metadata says False"):
+        load_demos(tmp_path / "demos")
+    _edit_meta(js, discrete=True, action_dim=0)
+    with pytest.raises(FileFormatError, match=f"{npz}.*continuous actions of size 2"):
+        load_demos(tmp_path / "demos", spec=continuous)
+
+
+def test_obs_size_that_does_not_match_the_env_is_named(tmp_path, grid_demos):
+    spec, d = grid_demos
+    npz, js = _saved(tmp_path, d)
+    _rewrite_npz(npz, obs=np.zeros((12, 30, 99), np.float32), next_obs=np.zeros((12, 30, 99), np.float32))
+    with pytest.raises(FileFormatError, match=f"{npz}.*obs_dim 99, the metadata says 100"):
+        load_demos(tmp_path / "demos")
+    _edit_meta(js, obs_dim=99)
+    with pytest.raises(FileFormatError, match=f"{npz}.*size 99, env 'gridworld' observes 100"):
+        load_demos(tmp_path / "demos", spec=spec)
+
+
+def _saved_as(tmp_path, d, spec, dynamics, kind="demos"):
+    from evil.demos import env_params_to_dict
+
+    save_demos(
+        tmp_path / "demos",
+        d,
+        env=spec.name,
+        dynamics=dynamics,
+        kind=kind,
+        env_params=env_params_to_dict(spec.params(dynamics)),
+        seed=0,
+        expert_return=2.0,
+    )
+    return tmp_path / "demos.json"
+
+
+def test_demos_of_other_dynamics_are_refused(tmp_path, grid_demos):
+    spec, d = grid_demos
+    js = _saved_as(tmp_path, d, spec, "train")
+    back = load_demos(tmp_path / "demos", spec=spec, dynamics="train", kind="demos")  # the valid file loads
+    np.testing.assert_array_equal(back.actions, np.asarray(d.actions))
+    _edit_meta(js, dynamics="test")  # the train file's json saying "test"
+    with pytest.raises(FileFormatError, match=f"{js}.*dynamics 'test', expected 'train'"):
+        load_demos(tmp_path / "demos", spec=spec, dynamics="train")
+    _saved_as(tmp_path, d, spec, "test")  # the test demos copied over the train ones, relabelled by hand
+    _edit_meta(js, dynamics="train")
+    with pytest.raises(FileFormatError, match=f"{js}.*env param 'walls'.*the train dynamics"):
+        load_demos(tmp_path / "demos", spec=spec, dynamics="train")
+    _saved_as(tmp_path, d, spec, "train")
+    _edit_meta(js, env_params={"walls": []})
+    with pytest.raises(FileFormatError, match=f"{js}.*env_params has keys \\['walls'\\]"):
+        load_demos(tmp_path / "demos", spec=spec, dynamics="train")
+
+
+def test_heldout_demos_in_place_of_demos_are_refused(tmp_path, grid_demos):
+    spec, d = grid_demos
+    js = _saved_as(tmp_path, d, spec, "train", kind="heldout")
+    with pytest.raises(FileFormatError, match=f"{js}.*kind 'heldout', expected 'demos'"):
+        load_demos(tmp_path / "demos", spec=spec, dynamics="train", kind="demos")
+
+
+def test_metadata_of_the_wrong_type_is_named(tmp_path, grid_demos):
+    _, js = _saved(tmp_path, grid_demos[1])
+    for key, value, what in (
+        ("num_trajectories", "12", "integer >= 1"),
+        ("horizon", 0, "integer >= 1"),
+        ("env_params", [1], "object"),
+        ("discrete", 1, "true or false"),
+        ("schema_version", True, "not supported"),
+    ):
+        meta = json.loads(js.read_text())
+        _edit_meta(js, **{key: value})
+        with pytest.raises(FileFormatError, match=f"{js}.*{what}"):
+            load_demos(tmp_path / "demos")
+        js.write_text(json.dumps(meta))
+    js.write_text("[1, 2]")
+    with pytest.raises(FileFormatError, match=f"{js}.*expected a JSON object"):
+        load_demos(tmp_path / "demos")
+
+
+def test_mask_that_restarts_after_the_end_is_named(tmp_path, grid_demos):
+    npz, _ = _saved(tmp_path, grid_demos[1])
+    with np.load(npz) as f:
+        mask = f["mask"].copy()
+    mask[0, -1] = True  # every oracle episode ends before step 30
+    _rewrite_npz(npz, mask=mask)
+    with pytest.raises(FileFormatError, match=f"{npz}.*'mask' turns True again"):
+        load_demos(tmp_path / "demos")

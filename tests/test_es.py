@@ -22,6 +22,7 @@ from evil.envs import EnvSpec
 from evil.es import STRATEGIES, flatten_genome, make_evil, make_strategy
 from evil.evaluate import demos_cross_entropy
 from evil.fitness import cross_entropy_fixed_std
+from evil.fitness_health import FLAT_GENERATIONS, FitnessHealthError
 from evil.ppo import PPOConfig, make_train
 from evil.rewards import make_learned_reward
 from evil.runner import selection_scores, start_plan, train_evil
@@ -498,3 +499,102 @@ def test_continuous_only_fitness_on_a_discrete_env_is_refused_naming_it(bandit):
     for name in ("action_mse", "cross_entropy_fixed_std"):
         with pytest.raises(ValueError, match=f"evil.fitness='{name}' needs continuous actions"):
             make_evil(cfg(fitness=name), spec, demos)
+
+
+# --- fitness health (evil.fitness_health): faults injected where the members' PPO results enter the ES ----------
+
+
+def health_cfg(**overrides) -> EvilConfig:
+    return cfg(population=4, chunk=2, **overrides)
+
+
+def with_fitness(evil, fault):
+    """`evil` whose members' fitness is `fault(fitness, state)` (traced) as PPO hands it to the ES."""
+    evaluate = evil.evaluate_population
+
+    def faulty(state, population, train_key, num_inner, data=None):
+        fit, ret = evaluate(state, population, train_key, num_inner, data)
+        return fault(fit, state), ret
+
+    evil.evaluate_population = faulty
+    return evil
+
+
+def test_nonfinite_members_rank_last_are_counted_and_the_run_goes_on(bandit):
+    spec, demos = bandit
+    c, key, gens = health_cfg(), jax.random.PRNGKey(11), 3
+    diverged = with_fitness(
+        make_evil(c, spec, demos, diagnostics=False), lambda f, s: f.at[0].set(jnp.nan).at[1].set(-jnp.inf)
+    )
+    # The same run with members 0 and 1 given, by hand, one float32 step above the worst of the others.
+    worst = lambda f: jnp.nextafter(jnp.max(f[2:]), jnp.inf)
+    by_hand = with_fitness(make_evil(c, spec, demos, diagnostics=False), lambda f, s: f.at[:2].set(worst(f)))
+    state, hist = train_evil(c, spec, demos, key, gens, evil=diverged)
+    ref_state, ref = train_evil(c, spec, demos, key, gens, evil=by_hand)
+    assert hist["nonfinite_members"].tolist() == [2] * gens and ref["nonfinite_members"].tolist() == [0] * gens
+    # The rows keep the fitness as trained; the finite members' values are untouched.
+    assert np.isnan(hist["fitness"][:, 0]).all() and np.isneginf(hist["fitness"][:, 1]).all()
+    np.testing.assert_array_equal(hist["fitness"][:, 2:], ref["fitness"][:, 2:])
+    # The ES saw both as the worst (evosax alone would rank NaN last but -inf first): its state is exactly the
+    # by-hand run's, finite.
+    for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(ref_state), strict=True):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert np.isfinite(flatten_genome(diverged.mean_genome(state))).all()
+
+
+def test_an_all_nonfinite_generation_stops_the_run_naming_the_knobs_and_keeps_the_last_good_checkpoint(
+    bandit, tmp_path
+):
+    spec, demos = bandit
+    c, key = health_cfg(), jax.random.PRNGKey(12)
+    evil = with_fitness(
+        make_evil(c, spec, demos, diagnostics=False),
+        lambda f, s: jnp.where(s.generation >= 2, jnp.nan, f),  # generations 0-1 (the first chunk) healthy
+    )
+    ckpt, chunks = tmp_path / "evil.msgpack", []
+    with pytest.raises(FitnessHealthError, match="generation 2: the fitness of every one of the 4") as err:
+        train_evil(c, spec, demos, key, 6, on_chunk=lambda d, r, s: chunks.append(d), checkpoint=ckpt, evil=evil)
+    assert all(k in str(err.value) for k in ("ppo.lr", "sigma", "reward.init_scale"))
+    assert chunks == [2]  # the bad chunk is never reported...
+    good = ckpt.read_bytes()
+    with pytest.raises(FitnessHealthError):  # ...nor written: a rerun resumes from generation 2 and stops again
+        train_evil(c, spec, demos, key, 6, on_chunk=lambda d, r, s: chunks.append(d), checkpoint=ckpt, evil=evil)
+    assert chunks == [2] and ckpt.read_bytes() == good
+
+
+def test_a_flat_fitness_for_several_generations_stops_the_run(bandit, tmp_path):
+    spec, demos = bandit
+    c, key = health_cfg(), jax.random.PRNGKey(13)
+    # From generation 1 every member scores ln 3, as under sigma or reward.init_scale = 1e30.
+    flat = lambda f, s: jnp.where(s.generation >= 1, jnp.full_like(f, np.log(ACTIONS)), f)
+    evil = with_fitness(make_evil(c, spec, demos, diagnostics=False), flat)
+    ckpt, chunks = tmp_path / "evil.msgpack", []
+    on_chunk = lambda d, r, s: chunks.append(d)
+    with pytest.raises(FitnessHealthError, match=rf"generations 1\.\.{FLAT_GENERATIONS}: .* same fitness") as err:
+        train_evil(c, spec, demos, key, 8, on_chunk=on_chunk, checkpoint=ckpt, evil=evil)
+    assert all(k in str(err.value) for k in ("ppo.lr", "sigma", "reward.init_scale"))
+    # Generations 0-1 (flat for one generation: not yet an error) were checkpointed; 2-3 never were.
+    assert chunks == [2] and ckpt.exists()
+    good = ckpt.read_bytes()
+    with pytest.raises(FitnessHealthError, match=r"generations 1\.\."):  # counted across the resume too
+        train_evil(c, spec, demos, key, 8, on_chunk=on_chunk, checkpoint=ckpt, evil=evil)
+    assert chunks == [2] and ckpt.read_bytes() == good
+
+
+def test_start_selection_never_keeps_a_start_on_all_nonfinite_scores(bandit):
+    spec, demos = bandit
+    c = health_cfg(restarts=RestartConfig(count=2, select_at=2, window=1))
+    # The members are healthy, the ES mean's own fitness (what selection scores) is NaN in every start.
+    evil = with_fitness(make_evil(c, spec, demos), lambda f, s: f.at[c.population].set(jnp.nan))
+    with pytest.raises(FitnessHealthError, match="start selection: every ES start"):
+        train_evil(c, spec, demos, jax.random.PRNGKey(14), 4, evil=evil)
+    assert selection_scores(np.full((4, 2), np.nan), 1).tolist() == [np.inf, np.inf]
+
+
+def test_a_diverging_ppo_lr_stops_the_run_at_its_first_generation(bandit):
+    # The issue's case `evil.gridworld.ppo.lr=1e30` (NaN for every member, a reward saved anyway), on the bandit.
+    spec, demos = bandit
+    base = health_cfg()
+    c = dataclasses.replace(base, ppo=dataclasses.replace(base.ppo, lr=1e30))
+    with pytest.raises(FitnessHealthError, match="generation 0: the fitness of every one of the 4 ES members"):
+        train_evil(c, spec, demos, jax.random.PRNGKey(0), 4)

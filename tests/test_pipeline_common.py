@@ -32,7 +32,9 @@ def test_seeds_in_worker_processes_match_the_serial_loop(monkeypatch):
 
 def test_workers_default_and_bad_value(monkeypatch):
     monkeypatch.delenv("EVIL_WORKERS", raising=False)
-    assert workers(1) == 1 and workers(64) == (os.cpu_count() or 1)
+    cores = os.cpu_count() or 1
+    assert workers(1) == 1 and workers(cores + 1) == cores + 1  # no core idles in a last round
+    assert workers(64) == min(64, 2 * cores)  # two per core at most: memory
     monkeypatch.setenv("EVIL_WORKERS", "two")
     with pytest.raises(SystemExit, match="EVIL_WORKERS='two'"):
         workers(3)
@@ -77,3 +79,55 @@ def _alive(pid: int) -> bool:
     # A zombie is dead but not yet reaped by its (new) parent.
     stat = Path(f"/proc/{pid}/stat")
     return stat.exists() and stat.read_text().split(") ")[-1][0] != "Z"
+
+
+def record_sleep_and_write(folder: str, seed: int) -> None:
+    """A worker that would write its output after the stage was interrupted, were it left running."""
+    Path(folder).mkdir(exist_ok=True)
+    (Path(folder) / str(os.getpid())).write_text(str(seed))
+    time.sleep(3)
+    (Path(folder) / f"wrote{seed}").write_text("late")
+
+
+def test_an_interrupted_stage_stops_its_workers_at_once(tmp_path):
+    """SIGINT to the stage alone (not its process group): its workers are killed, none writes after it."""
+    pids = tmp_path / "pids"
+    script = (
+        "import functools\n"
+        "from pipeline.common import map_seeds\n"
+        "from tests.test_pipeline_common import record_sleep_and_write\n"
+        f"map_seeds(functools.partial(record_sleep_and_write, {str(pids)!r}), [0, 1])\n"
+    )
+    env = {**os.environ, "EVIL_WORKERS": "2", "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    proc = subprocess.Popen([sys.executable, "-c", script], env=env, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and len([p for p in pids.glob("*") if p.name.isdigit()]) < 2:
+        assert proc.poll() is None, "the stage ended before its workers started"
+        time.sleep(0.05)
+    workers_ = [int(p.name) for p in pids.glob("*") if p.name.isdigit()]
+    proc.send_signal(signal.SIGINT)
+    assert proc.wait(timeout=30) != 0
+    time.sleep(4)  # past the workers' sleep: a surviving worker would have written by now
+    assert not any(_alive(pid) for pid in workers_), "a worker outlived its interrupted stage"
+    assert not list(pids.glob("wrote*")), "a worker wrote after its stage was interrupted"
+
+
+def test_run_main_turns_a_dead_fitness_and_a_bad_file_into_one_line(capsys):
+    """A stage whose ES fitness carries no signal exits 1 with the error's message, a bad file exits 2; neither
+    shows a traceback (run_main is every stage's entry point)."""
+    from evil.fitness_health import FitnessHealthError
+    from evil.io import FileFormatError
+    from pipeline.common import run_main
+
+    def dead(target, cfg):
+        raise FitnessHealthError("generation 0: every member non-finite; the likely knobs are ppo.lr")
+
+    def bad_file(target, cfg):
+        raise FileFormatError("data/x.npz: truncated")
+
+    for fn, code, text in ((dead, 1, "ppo.lr"), (bad_file, 2, "data/x.npz")):
+        with pytest.raises(SystemExit) as exc:
+            run_main(fn, "online", ["gridworld-evil"], ["gridworld-evil"])
+        assert exc.value.code == code
+        err = capsys.readouterr().err
+        assert err.startswith("error: ") and text in err and "Traceback" not in err

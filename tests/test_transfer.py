@@ -1,6 +1,7 @@
 """The transfer command: a saved reward trained on under any EnvParams override, with clear errors."""
 
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -124,7 +125,7 @@ def test_transfer_command_on_the_true_reward_learns_a_new_layout():
 
 def test_transfer_command_errors_speak_to_the_user(saved_reward, tmp_path):
     bad_key = cli("--reward", str(saved_reward), "--env", "gridworld", "--updates", "1", "wals=.....")
-    assert bad_key.returncode != 0 and "no env parameter 'wals'" in bad_key.stderr
+    assert bad_key.returncode == 2 and "no env parameter 'wals'" in bad_key.stderr
     wrong_env = cli("--reward", str(saved_reward), "--env", "cartpole", "--updates", "1")
     assert wrong_env.returncode == 2 and "learned on 'gridworld'" in wrong_env.stderr
     missing = cli("--reward", str(tmp_path / "absent"), "--env", "gridworld")
@@ -151,3 +152,84 @@ def test_judging_other_rewards_and_layouts_reuses_one_program(saved_reward):
     evaluator = _agent_evaluator(ppo, spec.env, spec.action_dim, spec.discrete, 16, 30, False)
     assert trainer._cache_size() == 1 and evaluator._cache_size() == 1
     assert not np.allclose(results[0], results[1])  # the arguments, not a baked-in constant, decided the runs
+
+
+def test_reward_files_that_do_not_fit_are_named(tmp_path, saved_reward):
+    """A reward json with a bad field, without its env, or for another observation size: FileFormatError naming
+    the file (and both shapes), never flax's ScopeParamShapeError later."""
+    grid = make_env("gridworld")
+    meta = json.loads(saved_reward.with_suffix(".json").read_text())
+    stem = tmp_path / "r"
+    (tmp_path / "r.msgpack").write_bytes(saved_reward.with_suffix(".msgpack").read_bytes())
+    for change, pattern in (
+        ({"hidden": "abc"}, "'hidden' should be a list of layer widths"),
+        ({"activation": "swish"}, "'activation' should be one of"),
+        ({"obs_dim": "100"}, "'obs_dim' should be an integer"),
+        ({"scale": None}, "'scale' should be a finite number"),
+    ):
+        (tmp_path / "r.json").write_text(json.dumps({**meta, **change}))
+        with pytest.raises(FileFormatError, match=f"r.json.*{pattern}"):
+            load_reward(stem)
+    (tmp_path / "r.json").write_text(json.dumps({k: v for k, v in meta.items() if k != "env"}))
+    load_reward(stem)  # no env asked for: nothing to compare with
+    with pytest.raises(FileFormatError, match="r.json.*no 'env' key.*'gridworld'"):
+        load_reward(stem, spec=grid)
+    with pytest.raises(FileFormatError, match="reward.json.*learned on 'gridworld', expected env 'cartpole'"):
+        load_reward(saved_reward, env="cartpole")
+    small = make_learned_reward(99, grid.action_dim, grid.discrete, hidden=16, layers=1)
+    save_reward(stem, small, small.init(jax.random.PRNGKey(0)), env="gridworld")
+    with pytest.raises(FileFormatError, match=r"r.json.*\(99, 4, True\), env 'gridworld' has \(100, 4, True\)"):
+        load_reward(stem, spec=grid)
+
+
+def test_the_judge_checks_a_saved_reward_against_its_env(tmp_path, saved_reward):
+    from pipeline.judge import judge_saved_reward
+
+    for suffix in (".json", ".msgpack"):
+        (tmp_path / f"reward{suffix}").write_bytes(saved_reward.with_suffix(suffix).read_bytes())
+    with pytest.raises(FileFormatError, match="reward.json.*learned on 'gridworld', expected env 'cartpole'"):
+        judge_saved_reward(None, make_env("cartpole"), None, "train", tmp_path, None)  # fails before any work
+
+
+def _main_exit(capsys, *args):
+    from evil.transfer import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--params", str(REPO / "params.yaml"), *args])
+    return exc.value.code, capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (("--updates", "0"), "argument --updates: expected a positive integer"),
+        (("--updates", "-1"), "argument --updates: expected a positive integer"),
+        (("--seeds", "0"), "argument --seeds: expected a positive integer"),
+        (("--episodes", "0"), "argument --episodes: expected a positive integer"),
+        (("--episodes", "many"), "argument --episodes: expected a positive integer, got 'many'"),
+        (("--env", "mountaincar"), "argument --env: invalid choice: 'mountaincar'"),
+        (("max_steps_in_episode=0",), "max_steps_in_episode='0': an episode needs at least 1 step"),
+        (("max_steps_in_episode=2.5",), "max_steps_in_episode='2.5': expected an integer"),
+        (("walls=..../..../..../....",), "walls='..../..../..../....': a \\(4, 4\\) layout, expected \\(5, 5\\)"),
+        (("wals=.....",), "no env parameter 'wals'"),
+        (("walls",), "env override 'walls' is not key=value"),
+    ],
+)
+def test_transfer_arguments_are_usage_errors(capsys, args, message):
+    """Every bad argument stops before any work with exit 2 and a message naming the flag or override (before:
+    tracebacks, `return: nan` with exit 0, `--updates 0` silently the default, override errors exit 1)."""
+    env = () if "--env" in args else ("--env", "gridworld")
+    code, err = _main_exit(capsys, "--reward", "true", *env, *args)
+    assert code == 2, err
+    assert re.search(message, err), err
+    assert "Traceback" not in err
+
+
+def test_transfer_override_values_must_fit_their_type():
+    from evil.transfer import OverrideError, parse_env_overrides
+
+    spec = make_env("reacher")
+    assert float(parse_env_overrides(spec, spec.train_params, ["torque_scale=5.0"]).torque_scale) == 5.0
+    for pair in ("torque_scale=.nan", "torque_scale=true", "torque_scale=[1, 2]", "torque_scale=["):
+        with pytest.raises(OverrideError, match="torque_scale="):
+            parse_env_overrides(spec, spec.train_params, [pair])

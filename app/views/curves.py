@@ -1,99 +1,132 @@
 """Training curves: EvIL vs BC vs AIRL during training (online/<env>-<method>/curves.csv), per environment, and
-their final numbers on the train, validation and test dynamics (summary.json)."""
+their final numbers on the train, validation and test dynamics (summary.json).
+
+Honest axes: the chart that mixes methods uses environment steps (the one axis that means the same for all);
+each method's own curve (EvIL per generation, BC per epoch, AIRL per iteration) has its own chart, labelled with
+what its `cross_entropy` column is (EvIL: its fitness on the training demos; BC: a held-out validation loss)."""
 
 import pandas as pd
 import streamlit as st
 
-from app import data, plots
+from app import curve_files, data, plots, seed_view, series, tables
 
-X_AXES = {"generations / iterations": "step", "environment steps": "env_steps"}
-METRICS = {"cross_entropy": "cross-entropy", "true_return": "true return"}
-Y_TITLES = {"cross_entropy": "cross-entropy on held-out demos", "true_return": "true return"}
 TABLE_METRICS = {"normalized_return": "normalized return", "return": "return", "cross_entropy": "cross-entropy"}
-STEP_NAMES = "EvIL: generations, BC: epochs, AIRL: iterations"
 BOUND = "true reward at the same k (bound)"
 NULL = "null reward R = 0 at the same k"
+EVIL_FITNESS = "EvIL (learned reward): fitness on the training demos"
+SMOOTHING = (1, 3, 5, 9, 15, 25, 51)
 
 st.title("Training curves")
 st.caption(
-    "EvIL, BC and AIRL while they train on the train dynamics: mean over seeds, shaded ± standard error. "
-    "Final numbers on the train, the validation (where every choice is made) and the test (reported only) "
-    "dynamics below."
+    "EvIL, BC and AIRL while they train on the train dynamics: mean over seeds, shaded ± standard error; points "
+    "where a value is missing (NaN) are left out and the line bridges them. Final numbers on the train, the "
+    "validation (where every choice is made) and the test (reported only) dynamics below."
 )
-x_label = st.radio("x-axis", list(X_AXES), horizontal=True, key="curves-x")
-x = X_AXES[x_label]
-x_title = f"step ({STEP_NAMES})" if x == "step" else "environment steps"
+window = st.select_slider(
+    "Smoothing: centred rolling mean over this many points (1 = none)", SMOOTHING, value=1, key="curves-smooth"
+)
+COLOURS = {data.METHOD_TITLES[m]: c for m, c in plots.METHOD_COLOURS.items()}
 
 
-def method_lines(curves: dict[str, pd.DataFrame], metric: str) -> tuple[dict[str, pd.DataFrame], list[str]]:
-    """Per method its mean ± se line, and the methods that have no value of ``metric`` against this x-axis."""
-    lines, absent = {}, []
+def line(frame: pd.DataFrame, metric: str, x: str = "step") -> pd.DataFrame:
+    return series.smooth(curve_files.curve_stats(frame, metric, x), window)
+
+
+def shared_section(env: str, curves: dict[str, pd.DataFrame]) -> None:
+    """True return of every method that acts in the environment, against environment steps."""
+    lines, absent, seeds = {}, [], []
     for method, frame in curves.items():
-        # BC never touches the environment: its env_steps are empty or all 0, which is no x-axis either.
-        no_steps = x == "env_steps" and not frame["env_steps"].fillna(0).any()
-        stats = data.curve_stats(frame, metric, x)
-        if stats.empty or no_steps:
-            absent.append(data.METHOD_TITLES[method])
+        title = data.METHOD_TITLES[method]
+        has_steps = frame["env_steps"].fillna(0).any()
+        stats = line(frame, "true_return", "env_steps") if has_steps else pd.DataFrame()
+        if stats.empty:
+            absent.append(title)
         else:
-            lines[data.METHOD_TITLES[method]] = stats
-    return lines, absent
+            lines[title] = stats
+            seeds.append(f"{title}: {series.seed_coverage(frame, 'true_return', series.NATIVE_STEP[method])}")
+    fig = plots.band_figure(
+        lines, COLOURS, f"{data.ENV_TITLES[env]}: true return against environment steps", "environment steps",
+        "true return (episode return under the true reward)",
+    )  # fmt: skip
+    st.plotly_chart(fig, width="stretch", key=f"curves-{env}-shared")
+    note = f" {', '.join(absent)}: no true return during training (BC never acts in the environment)." if absent else ""
+    st.caption("Seeds: " + "; ".join(seeds) + "." + note)
 
 
-def curves_section(env: str) -> None:
+def own_axis_section(env: str, curves: dict[str, pd.DataFrame]) -> None:
+    """Each method's cross-entropy column (or, where it has none, its return) against its native step."""
+    charts, seeds = [], []
+    for method, frame in curves.items():
+        title, step = data.METHOD_TITLES[method], series.NATIVE_STEP[method]
+        metric = "cross_entropy" if frame["cross_entropy"].notna().any() else "true_return"
+        name = f"{title}: {series.CE_MEANING[method]}" if metric == "cross_entropy" else f"{title}: true return"
+        y_title = "cross-entropy (nats)" if metric == "cross_entropy" else "true return"
+        fig_title = f"{data.ENV_TITLES[env]}: {title} per {step}"
+        fig = plots.band_figure({name: line(frame, metric)}, {name: COLOURS[title]}, fig_title, step, y_title)
+        charts.append((method, fig))
+        seeds.append(f"{title}: {series.seed_coverage(frame, metric, step)}")
+    for column, (method, fig) in zip(st.columns(len(charts)), charts, strict=True):
+        with column:
+            st.plotly_chart(fig, width="stretch", key=f"curves-{env}-{method}")
+    st.caption(series.CE_UNITS + " Seeds: " + "; ".join(seeds) + ".")
+
+
+def curves_section(env: str) -> dict[str, pd.DataFrame]:
     curves = {}
     for method in data.ONLINE_METHODS:
         with data.show_problems():
-            curves[method] = data.load_training_curves(env, method)
+            curves[method] = curve_files.load_training_curves(env, method)
     if not curves:
-        return
-    colours = {data.METHOD_TITLES[m]: c for m, c in plots.METHOD_COLOURS.items()}
-    notes = []
-    for column, (metric, title) in zip(st.columns(2), METRICS.items(), strict=True):
-        lines, absent = method_lines(curves, metric)
-        if absent:
-            notes.append(f"{', '.join(absent)}: no {title} against {x_label} (not measured during training).")
-        with column:
-            fig = plots.band_figure(lines, colours, f"{data.ENV_TITLES[env]}: {title}", x_title, Y_TITLES[metric])
-            st.plotly_chart(fig, width="stretch", key=f"curves-{env}-{metric}")
-    seeds = sorted({int(s) for frame in curves.values() for s in frame["seed"].unique()})
-    st.caption(f"Seeds {', '.join(map(str, seeds))}. " + " ".join(notes))
+        return curves
+    st.subheader("Methods together", anchor=f"{env}-together")
+    shared_section(env, curves)
+    st.subheader("Each method on its own axis", anchor=f"{env}-own-axis")
+    own_axis_section(env, curves)
     if "evil" in curves:
         diagnostics_section(env, curves["evil"])
+    return curves
 
 
 def diagnostics_section(env: str, frame: pd.DataFrame) -> None:
     charts = []
+    x_title = "generation"
     if "true_fitness" in frame.columns:
-        lines = {"EvIL (learned reward)": data.curve_stats(frame, "cross_entropy", x)}
-        lines[BOUND] = data.curve_stats(frame, "true_fitness", x)
+        lines = {EVIL_FITNESS: line(frame, "cross_entropy")}
+        lines[BOUND] = line(frame, "true_fitness")
         dashed = (BOUND,)
         if "null_fitness" in frame.columns:
-            lines[NULL] = data.curve_stats(frame, "null_fitness", x)
+            lines[NULL] = line(frame, "null_fitness")
             dashed = (BOUND, NULL)
-        colours = {"EvIL (learned reward)": plots.METHOD_COLOURS["evil"], NULL: plots.NULL_COLOUR}
+        colours = {EVIL_FITNESS: plots.METHOD_COLOURS["evil"], NULL: plots.NULL_COLOUR}
         title = f"{data.ENV_TITLES[env]}: EvIL fitness and its bound"
-        charts.append((plots.band_figure(lines, colours, title, x_title, "cross-entropy", dashed=dashed), "ce"))
+        y_title = "cross-entropy on the training demos (nats)"
+        charts.append((plots.band_figure(lines, colours, title, x_title, y_title, dashed=dashed), "ce"))
     if "k" in frame.columns:
-        lines = {"k": data.curve_stats(frame, "k", x)}
-        colours = {"k": plots.METHOD_COLOURS["evil"]}
+        lines = {"k": line(frame, "k")}
         title = f"{data.ENV_TITLES[env]}: EvIL inner-loop length"
-        charts.append((plots.band_figure(lines, colours, title, x_title, "inner-loop steps k"), "k"))
+        charts.append((plots.band_figure(lines, {"k": plots.METHOD_COLOURS["evil"]}, title, x_title, "steps k"), "k"))
+    if "nonfinite_members" in frame.columns:
+        lines = {"non-finite members": curve_files.curve_stats(frame, "nonfinite_members")}
+        title = f"{data.ENV_TITLES[env]}: EvIL members with a non-finite fitness"
+        colours = {"non-finite members": plots.NULL_COLOUR}
+        charts.append((plots.band_figure(lines, colours, title, x_title, "members per generation"), "nonfinite"))
     if not charts:
         return
     st.subheader("EvIL diagnostics")
-    for column, (fig, name) in zip(st.columns(2), charts, strict=False):
+    for column, (fig, name) in zip(st.columns(len(charts)), charts, strict=True):
         with column:
             st.plotly_chart(fig, width="stretch", key=f"diag-{env}-{name}")
     st.caption(
-        "EvIL's fitness is the cross-entropy on the demonstrations of a policy trained for k inner-loop steps on "
-        "the learned reward (lower is better); the dashed bound is the same with the true reward in its place, and "
-        "the null line with R = 0. Where the bound is not clearly below the null line, the fitness cannot lead the "
-        "search to the true reward at this k."
+        "EvIL's fitness is the cross-entropy (nats) on the training demonstrations of a policy trained for k "
+        "inner-loop steps on the learned reward (lower is better); the dashed bound is the same with the true "
+        "reward in its place, and the null line with R = 0. Where the bound is not clearly below the null line, "
+        "the fitness cannot lead the search to the true reward at this k. Non-finite members (if recorded): "
+        "population members whose fitness was NaN or infinite in that generation (never smoothed)."
     )
 
 
 def final_section(env: str, rows: pd.DataFrame) -> None:
-    table = data.final_numbers(rows, env)
+    table = tables.final_numbers(rows, env)
     if table.empty:
         path = data.results_dir() / "summary.json"
         st.info(f"`{path}` has no online, transfer or expert rows for {env} yet. Fill it with `{data.REPRO_ALL}`.")
@@ -110,23 +143,35 @@ def final_section(env: str, rows: pd.DataFrame) -> None:
     shown["seeds"] = table["seeds"]
     for metric, title in TABLE_METRICS.items():
         means, ses = table[f"{metric}_mean"], table[f"{metric}_se"]
-        shown[title] = [data.format_mean_se(m, s) for m, s in zip(means, ses, strict=True)]
+        shown[title] = [tables.format_mean_se(m, s) for m, s in zip(means, ses, strict=True)]
     st.dataframe(shown, hide_index=True, width="stretch")
     st.caption(
         "Mean ± standard error over seeds. Train dynamics: the online stage's rows; validation dynamics (where "
         "every hyperparameter choice is made) and test dynamics (reported only): the transfer stage's; expert and "
-        "random: the experts stage's references. Normalized return: 0 = random policy, 1 = expert."
+        "random: the experts stage's references. Normalized return: 0 = random policy, 1 = expert. Cross-entropy: "
+        "the judged policy's on held-out demonstrations, in nats (continuous actions: can be negative)."
     )
+
+
+def summary_rows() -> pd.DataFrame | None:
+    """summary.json's rows for the per-seed table, or None (the final-numbers section names the problem)."""
+    try:
+        return data.load_summary()[0]
+    except data.ResultsProblem:
+        return None
 
 
 online = data.online_dir()
 
 for tab, env in zip(st.tabs([data.ENV_TITLES[e] for e in data.ONLINE_ENVS]), data.ONLINE_ENVS, strict=True):
     with tab:
+        curves = {}
         if online.is_dir():
-            curves_section(env)
+            curves = curves_section(env)
         else:
             st.info(f"`{online}` is missing. Train EvIL, BC and AIRL with `{data.REPRO_ONLINE}`.")
         st.subheader("Final numbers")
         with data.show_problems():
             final_section(env, data.load_summary()[0])
+        if curves:
+            seed_view.seed_section(env, curves, summary_rows())

@@ -3,7 +3,7 @@
 import pandas as pd
 import streamlit as st
 
-from app import data, plots
+from app import array_files, curve_files, data, plots
 
 st.title("Experts & demos")
 st.caption("The PPO experts trained on the true reward, and the demonstrations EvIL learns from. " + data.DYNAMICS_NOTE)
@@ -27,13 +27,16 @@ if tables:
 def curves_section(env: str) -> None:
     curves = {}
     # Validation is drawn where its curve exists (results from before it existed have none).
-    for dynamics in data.expert_curve_dynamics(env):
+    for dynamics in curve_files.expert_curve_dynamics(env):
         with data.show_problems():
-            curves[dynamics] = data.load_expert_curve(env, dynamics)
+            curves[dynamics] = curve_files.load_expert_curve(env, dynamics)
     if curves:
         title = f"{data.ENV_TITLES[env]}: PPO expert training curve"
         fig = plots.curves_figure(curves, title, data.DYNAMICS_TITLES)
         st.plotly_chart(fig, width="stretch", key=f"curve-{env}")
+        gaps = sum(int(frame["true_return"].isna().sum()) for frame in curves.values())
+        if gaps:
+            st.caption(f"{gaps} updates in which no episode finished (no return to report) are bridged.")
 
 
 def episode_picker(label: str, episodes: int, key: str) -> int:
@@ -53,8 +56,8 @@ def pointmass_episode(demo: dict, i: int, title: str):
 # env -> (loader, the array whose first axis counts episodes, widget key prefix, what differs between the
 # dynamics, figure of one episode)
 DEMOS = {
-    "gridworld": (data.load_gridworld_demos, "agent", "grid", "layout", gridworld_episode),
-    "pointmass": (data.load_pointmass_demos, "xy", "pm", "dynamics", pointmass_episode),
+    "gridworld": (array_files.load_gridworld_demos, "agent", "grid", "layout", gridworld_episode),
+    "pointmass": (array_files.load_pointmass_demos, "xy", "pm", "dynamics", pointmass_episode),
 }
 
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -9,6 +10,7 @@ from pathlib import Path
 import pytest
 from streamlit.testing.v1 import AppTest
 from synthetic_results import write_synthetic_results
+from synthetic_sweeps import write_synthetic_sweep
 
 REPO_ROOT = Path(__file__).resolve().parents[2]
 # `app` is not an installed package (the dashboard runs from a checkout); unit tests import it from here.
@@ -36,12 +38,24 @@ def empty_results(tmp_path: Path) -> Path:
     return root
 
 
+@pytest.fixture(scope="session")
+def sweep_repo(tmp_path_factory) -> Path:
+    """A git + DVC project with two experiments made by `dvc exp run` (tests/app/synthetic_sweeps.py)."""
+    return write_synthetic_sweep(tmp_path_factory.mktemp("sweep") / "repo")
+
+
 @pytest.fixture
-def open_app(monkeypatch: pytest.MonkeyPatch) -> Callable[[Path, str | None], AppTest]:
-    """open_app(results, page) -> the app run on ``page`` (None: the default page) reading ``results``."""
+def open_app(monkeypatch: pytest.MonkeyPatch, request) -> Callable[[Path, str | None], AppTest]:
+    """open_app(results, page) -> the app run on ``page`` (None: the default page) reading ``results``.
+
+    The Sweeps page reads `$EVIL_REPO`, never this checkout (its experiments are not test data): a test that has
+    not set it gets the two-experiment ``sweep_repo``.
+    """
 
     def _open(results: Path, page: str | None = None) -> AppTest:
         monkeypatch.setenv("EVIL_RESULTS", str(results))
+        if page is not None and page.endswith("sweeps.py") and "EVIL_REPO" not in os.environ:
+            monkeypatch.setenv("EVIL_REPO", str(request.getfixturevalue("sweep_repo")))
         # Generous timeout: the test machine's 2 cores are shared.
         at = AppTest.from_file(str(MAIN), default_timeout=60).run()
         if page is not None:

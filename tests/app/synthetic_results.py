@@ -254,6 +254,12 @@ def _gridworld_reward_maps(rng: np.random.Generator, method: str, walls: dict) -
     return maps
 
 
+def _demo_rewards(seed: int) -> dict[str, np.ndarray]:
+    rng = np.random.default_rng(100 + seed)  # 40 made-up demo states; own generator: the other arrays unchanged
+    true = (rng.uniform(size=40) < 0.2).astype(np.float32)
+    return {"demo_true": true, "demo_learned": (3.0 * true - 1.0 + rng.normal(0.0, 0.3, 40)).astype(np.float32)}
+
+
 def _reacher_reward_maps(rng: np.random.Generator, method: str) -> dict[str, np.ndarray]:
     xs = np.linspace(-2.0, 2.0, REACHER_RESOLUTION, dtype=np.float32)
     gx, gy = np.meshgrid(xs, xs)
@@ -337,7 +343,7 @@ def write_synthetic_results(root: Path, seed: int = 0, with_val: bool = True) ->
                 continue
             for map_seed in SEEDS:
                 if env == "gridworld":
-                    maps = _gridworld_reward_maps(rng, method, walls)
+                    maps = {**_gridworld_reward_maps(rng, method, walls), **_demo_rewards(map_seed)}
                 else:
                     maps = _reacher_reward_maps(rng, method)
                 np.savez_compressed(folder / f"reward_maps_seed{map_seed}.npz", **maps)

@@ -15,7 +15,7 @@ import pandas as pd
 import pytest
 from synthetic_results import write_synthetic_results
 
-from app import data, plots
+from app import array_files, curve_files, data, plots, tables
 
 REPO = Path(__file__).resolve().parents[2]
 APP_DIR = REPO / "app"
@@ -60,7 +60,7 @@ def test_summary_nulls_and_extra_keys(tmp_path):
     assert rows["cross_entropy"].isna().all()
     assert rows["note"].tolist()[0] == "x"
     assert recovery.empty and "rel_error" in recovery.columns
-    table = data.mean_se_table(rows)
+    table = tables.mean_se_table(rows)
     assert len(table) == 1 and table["seeds"][0] == 2
     assert table["normalized_return_mean"][0] == pytest.approx(0.6)
     assert table["normalized_return_se"][0] == pytest.approx(np.std([0.5, 0.7], ddof=1) / math.sqrt(2))
@@ -85,7 +85,7 @@ def test_summary_rejects_bad_rows(tmp_path, row, reason):
 
 def test_missing_file_names_the_command(tmp_path):
     with pytest.raises(data.MissingResult) as info:
-        data.load_expert_curve("cartpole", "train", tmp_path)
+        curve_files.load_expert_curve("cartpole", "train", tmp_path)
     assert info.value.command == "dvc repro experts"
     assert "experts/cartpole/curve_train.csv" in str(info.value)
 
@@ -100,7 +100,7 @@ def test_table_order_and_formatting():
             {**_row(0, 0.3), "stage": "zeta-new-stage", "variant": ""},
         ]
     )
-    table = data.mean_se_table(rows)
+    table = tables.mean_se_table(rows)
     assert list(zip(table["stage"], table["method"], table["dynamics"], strict=True)) == [
         ("online", "evil", "train"),
         ("online", "evil", "test"),
@@ -108,10 +108,10 @@ def test_table_order_and_formatting():
         ("ablate", "evil", "train"),
         ("zeta-new-stage", "evil", "train"),
     ]
-    assert data.format_mean_se(0.81234, 0.0123) == "0.8123 ± 0.012"
-    assert data.format_mean_se(0.5, math.nan) == "0.5"
-    assert data.format_mean_se(1_966_080.0, 0.0) == "1,966,080 ± 0"
-    assert data.format_mean_se(math.nan, math.nan) == "—"
+    assert tables.format_mean_se(0.81234, 0.0123) == "0.8123 ± 0.012"
+    assert tables.format_mean_se(0.5, math.nan) == "0.5"
+    assert tables.format_mean_se(1_966_080.0, 0.0) == "1,966,080 ± 0"
+    assert tables.format_mean_se(math.nan, math.nan) == "—"
 
 
 def test_pointmass_figure_without_obstacle():
@@ -144,14 +144,14 @@ def test_curve_stats_over_seeds():
             "cross_entropy": [1.0, 0.5, 2.0, math.nan, 3.0],
         }
     )
-    stats = data.curve_stats(frame, "cross_entropy")
+    stats = curve_files.curve_stats(frame, "cross_entropy")
     assert stats["x"].tolist() == [1.0, 2.0] and stats["seeds"].tolist() == [3, 1]
     assert stats["mean"].tolist() == [2.0, 0.5]
     assert stats["se"][0] == pytest.approx(1.0 / math.sqrt(3)) and math.isnan(stats["se"][1])
     # Against env steps, seed 2 (no env steps) drops out of step 1.
-    by_steps = data.curve_stats(frame, "cross_entropy", "env_steps")
+    by_steps = curve_files.curve_stats(frame, "cross_entropy", "env_steps")
     assert by_steps["x"].tolist() == [10.0, 20.0] and by_steps["mean"].tolist() == [1.5, 0.5]
-    assert data.curve_stats(frame.assign(cross_entropy=math.nan), "cross_entropy").empty
+    assert curve_files.curve_stats(frame.assign(cross_entropy=math.nan), "cross_entropy").empty
 
 
 def test_min_max_and_band_figure():
@@ -167,7 +167,9 @@ def test_min_max_and_band_figure():
 def test_app_imports_only_plotting_and_data_libraries():
     """The dashboard reads files; it must never pull in JAX or the training code (the results contract, which
     the pipeline writes with, is pure Python)."""
-    allowed = set(sys.stdlib_module_names) | {"streamlit", "plotly", "pandas", "numpy", "app"}
+    # dvc: the Sweeps page lists the experiments through DVC's Python API (imported only there, lazily).
+    allowed = set(sys.stdlib_module_names) | {"streamlit", "plotly", "pandas", "numpy", "app", "dvc"}
+    pure = ("evil.contract", "evil.reward_similarity")  # pure Python / numpy, no JAX
     for file in APP_DIR.rglob("*.py"):
         for node in ast.walk(ast.parse(file.read_text(), filename=str(file))):
             if isinstance(node, ast.Import):
@@ -177,9 +179,10 @@ def test_app_imports_only_plotting_and_data_libraries():
             else:
                 continue
             for name in names:
-                ok = name.split(".")[0] in allowed or name == "evil.contract" or name.startswith("evil.contract.")
+                ok = name.split(".")[0] in allowed or any(name == p or name.startswith(f"{p}.") for p in pure)
                 assert ok, f"{file}: imports {name}"
-    code = "import sys, app.data; print(sorted(m for m in ('jax', 'pipeline') if m in sys.modules))"
+    modules = ", ".join(f"app.{f.stem}" for f in sorted(APP_DIR.glob("*.py")) if f.stem != "main")
+    code = f"import sys, {modules}; print(sorted(m for m in ('jax', 'pipeline') if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=REPO)
     assert out.stdout.strip() == "[]", out.stdout
 
@@ -189,11 +192,11 @@ def test_expert_curve_allows_updates_without_a_finished_episode(tmp_path):
     curve = tmp_path / "experts" / "reacher" / "curve_train.csv"
     curve.parent.mkdir(parents=True)
     curve.write_text("update,env_steps,true_return\n1,3200,nan\n2,6400,41.5\n")
-    frame = data.load_expert_curve("reacher", "train", tmp_path)
+    frame = curve_files.load_expert_curve("reacher", "train", tmp_path)
     assert math.isnan(frame["true_return"][0]) and frame["true_return"][1] == 41.5
     curve.write_text("update,env_steps,true_return\n1,nan,40.0\n")
     with pytest.raises(data.MalformedResult, match="env_steps"):
-        data.load_expert_curve("reacher", "train", tmp_path)
+        curve_files.load_expert_curve("reacher", "train", tmp_path)
 
 
 # ------------------------------------------------------------------------------ Validation dynamics (optional)
@@ -204,15 +207,15 @@ def test_readers_take_validation_when_present(tmp_path, with_val):
     root = write_synthetic_results(tmp_path / "results", with_val=with_val)
     expected = ("train", "val", "test") if with_val else ("train", "test")
     assert tuple(data.load_expert_metrics("cartpole", root)["dynamics"]) == expected
-    assert data.expert_curve_dynamics("cartpole", root) == expected
-    assert tuple(data.load_gridworld_demos(root)) == expected
-    assert tuple(data.load_pointmass_demos(root)) == expected
-    maps = data.load_gridworld_rewards("evil", 0, root)
-    assert data.reward_map_dynamics(maps) == expected
+    assert curve_files.expert_curve_dynamics("cartpole", root) == expected
+    assert tuple(array_files.load_gridworld_demos(root)) == expected
+    assert tuple(array_files.load_pointmass_demos(root)) == expected
+    maps = array_files.load_gridworld_rewards("evil", 0, root)
+    assert array_files.reward_map_dynamics(maps) == expected
     assert {f"{d}_stage{s}" for d in expected for s in (0, 1)} <= set(maps)
     if with_val:
         arrays = np.load(root / "experts" / "gridworld" / "trajectories.npz")
-        np.testing.assert_array_equal(data.load_gridworld_demos(root)["val"]["walls"], arrays["val_walls"])
+        np.testing.assert_array_equal(array_files.load_gridworld_demos(root)["val"]["walls"], arrays["val_walls"])
 
 
 def test_required_dynamics_stay_required(tmp_path):
@@ -222,7 +225,7 @@ def test_required_dynamics_stay_required(tmp_path):
     arrays = {k: v for k, v in np.load(file).items() if not k.startswith("test_")}
     np.savez(file, **arrays)
     with pytest.raises(data.MalformedResult, match="trajectories.npz") as info:
-        data.load_gridworld_demos(root)
+        array_files.load_gridworld_demos(root)
     assert "lacks array 'test_walls'" in str(info.value)
     metrics = root / "experts" / "reacher" / "metrics.json"
     metrics.write_text(json.dumps({"env": "reacher", "train": {}, "val": {}}))
@@ -231,9 +234,9 @@ def test_required_dynamics_stay_required(tmp_path):
     # A missing required curve is still drawn for, so its loader reports it; a missing validation curve is skipped.
     (root / "experts" / "reacher" / "curve_test.csv").unlink()
     (root / "experts" / "reacher" / "curve_val.csv").unlink()
-    assert data.expert_curve_dynamics("reacher", root) == ("train", "test")
+    assert curve_files.expert_curve_dynamics("reacher", root) == ("train", "test")
     with pytest.raises(data.MissingResult):
-        data.load_expert_curve("reacher", "test", root)
+        curve_files.load_expert_curve("reacher", "test", root)
 
 
 def test_final_numbers_include_validation_in_order():
@@ -248,7 +251,7 @@ def test_final_numbers_include_validation_in_order():
             {**_row(0, 1.0), "stage": "experts", "method": "expert", "dynamics": "train", "variant": ""},
         ]
     )
-    table = data.final_numbers(rows, "gridworld")
+    table = tables.final_numbers(rows, "gridworld")
     assert list(zip(table["method"], table["stage"], table["dynamics"], strict=True)) == [
         ("evil", "online", "train"),
         ("evil", "transfer", "val"),

@@ -20,6 +20,10 @@ OVERVIEW = "views/overview.py"
 EXPERTS = "views/experts.py"
 CURVES = "views/curves.py"
 REWARDS = "views/rewards.py"
+SWEEPS = "views/sweeps.py"
+# The Sweeps page reads the repository's dvc experiments ($EVIL_REPO), not the results folder: its own empty
+# case (no experiments) is tested in test_app_sweeps.py.
+RESULTS_PAGES = [p for p in PAGE_FILES if p != SWEEPS]
 
 
 def messages(at: AppTest, kind: str) -> list[str]:
@@ -38,8 +42,14 @@ def plotly_array(value: dict | list) -> np.ndarray:
     return np.asarray(value, dtype=float)
 
 
+def long_table(at: AppTest) -> pd.DataFrame:
+    """The Overview's long table (every stage/env/method/variant/dynamics): the one with a stage column."""
+    (table,) = [d.value for d in at.dataframe if {"stage", "method"} <= set(d.value.columns)]
+    return table
+
+
 def test_every_page_is_visited():
-    assert {OVERVIEW, EXPERTS, CURVES, REWARDS} <= set(PAGE_FILES)
+    assert {OVERVIEW, EXPERTS, CURVES, REWARDS, SWEEPS} <= set(PAGE_FILES)
     # A `pages/` folder beside main.py switches Streamlit to v1 multipage mode (see app/main.py).
     assert not (APP_DIR / "pages").exists()
 
@@ -63,7 +73,7 @@ def test_page_renders_on_results_without_validation(open_app, results_without_va
     assert not any("validation" in fig["layout"]["title"]["text"] for fig in charts(at))
 
 
-@pytest.mark.parametrize("page", PAGE_FILES)
+@pytest.mark.parametrize("page", RESULTS_PAGES)
 def test_page_on_empty_results_says_what_to_run(open_app, empty_results, page):
     at = open_app(empty_results, page)
     assert not at.exception, [e.value for e in at.exception]
@@ -83,7 +93,7 @@ def test_overview_table_holds_mean_and_standard_error(open_app, complete_results
     mean, se = statistics.mean(values), statistics.stdev(values) / math.sqrt(len(values))
 
     at = open_app(complete_results, OVERVIEW)
-    table = at.dataframe[0].value
+    table = long_table(at)
     row = table[
         (table["stage"] == "transfer")
         & (table["env"] == "reacher")
@@ -111,7 +121,7 @@ def test_overview_shows_validation_rows(open_app, complete_results):
     assert len(values) == 3
     mean, se = statistics.mean(values), statistics.stdev(values) / math.sqrt(3)
     at = open_app(complete_results, OVERVIEW)
-    table = at.dataframe[0].value
+    table = long_table(at)
     transfer = table[(table["stage"] == "transfer") & (table["env"] == "gridworld") & (table["method"] == "evil")]
     assert list(transfer["dynamics"]) == ["train", "validation", "test"]
     assert transfer.iloc[1]["normalized return"] == f"{mean:.4g} ± {se:.2g}"
@@ -121,7 +131,7 @@ def test_overview_shows_validation_rows(open_app, complete_results):
 
 def test_overview_without_validation_rows(open_app, results_without_val):
     at = open_app(results_without_val, OVERVIEW)
-    table = at.dataframe[0].value
+    table = long_table(at)
     assert set(table["dynamics"]) == {"train", "test"}
     assert list(table["dynamics"][:2]) == ["train", "test"]
 
@@ -130,9 +140,9 @@ def test_overview_stage_filter(open_app, complete_results):
     at = open_app(complete_results, OVERVIEW)
     at.multiselect[0].set_value(["gravity"]).run()
     assert not at.exception
-    assert set(at.dataframe[0].value["stage"]) == {"gravity"}
+    assert set(long_table(at)["stage"]) == {"gravity"}
     at.multiselect[0].set_value([]).run()
-    assert not at.exception and at.dataframe[0].value.empty
+    assert not at.exception and long_table(at).empty
 
 
 def test_overview_lists_claims_with_verdict_badges(open_app, complete_results):
@@ -324,16 +334,19 @@ def trace(fig: dict, name: str) -> dict:
 
 def test_curves_mean_and_se_match_the_csv(open_app, complete_results):
     frame = pd.read_csv(complete_results / "online" / "gridworld-airl" / "curves.csv")
-    values = frame.loc[frame["step"] == 12, "true_return"].tolist()
+    at12 = frame[frame["step"] == 12]
+    values = at12["true_return"].tolist()
     assert len(values) == 3
     mean, se = statistics.mean(values), statistics.stdev(values) / math.sqrt(3)
 
     at = open_app(complete_results, CURVES)
     figures = figures_by_title(at)
-    fig = figures["Gridworld: true return"]
+    # Methods together: true return against environment steps, the one axis that means the same for all.
+    fig = figures["Gridworld: true return against environment steps"]
+    assert fig["layout"]["xaxis"]["title"]["text"] == "environment steps"
     line, band = trace(fig, "AIRL"), trace(fig, "AIRL ± se")
     x, y = plotly_array(line["x"]), plotly_array(line["y"])
-    i = int(np.flatnonzero(x == 12)[0])
+    i = int(np.flatnonzero(x == at12["env_steps"].mean())[0])
     assert y[i] == pytest.approx(mean) and plotly_array(line["customdata"])[i, 0] == pytest.approx(se)
     # The band runs along the top (mean + se) and back along the bottom (mean - se).
     upper = plotly_array(band["y"])[: len(x)]
@@ -341,23 +354,78 @@ def test_curves_mean_and_se_match_the_csv(open_app, complete_results):
     assert upper[i] == pytest.approx(mean + se) and lower[i] == pytest.approx(mean - se)
     # BC has no return during training: no line, and the caption says so.
     assert {t["name"] for t in fig["data"]} == {"EvIL", "EvIL ± se", "AIRL", "AIRL ± se"}
-    assert any("BC: no true return" in text for text in messages(at, "caption"))
-    assert "BC" in {t["name"] for t in figures["Gridworld: cross-entropy"]["data"]}
+    assert any("BC: no true return during training" in text for text in messages(at, "caption"))
+
+
+def test_curves_each_method_on_its_own_axis_says_what_it_is(open_app, complete_results):
+    airl = complete_results / "online" / "gridworld-airl" / "curves.csv"
+    pd.read_csv(airl).assign(cross_entropy=math.nan).to_csv(airl, index=False)  # as pipeline/methods.py writes it
+    at = open_app(complete_results, CURVES)
+    figures = figures_by_title(at)
+    for method, step, name in (
+        ("evil", "generation", "EvIL: fitness: cross-entropy of the ES mean's k-step agent on the TRAINING demos"),
+        ("bc", "epoch", "BC: validation loss: cross-entropy on held-out demos"),
+    ):
+        frame = pd.read_csv(complete_results / "online" / f"gridworld-{method}" / "curves.csv")
+        fig = figures[f"Gridworld: {method.upper() if method == 'bc' else 'EvIL'} per {step}"]
+        assert fig["layout"]["xaxis"]["title"]["text"] == step
+        assert fig["layout"]["yaxis"]["title"]["text"] == "cross-entropy (nats)"
+        assert {t["name"] for t in fig["data"]} == {name, f"{name} ± se"}  # one method, one quantity per chart
+        expected = frame.groupby("step")["cross_entropy"].mean().to_numpy()
+        np.testing.assert_allclose(plotly_array(trace(fig, name)["y"]), expected)
+    # AIRL records no cross-entropy while it trains: its own chart is its return per iteration.
+    airl = figures["Gridworld: AIRL per iteration"]
+    assert {t["name"] for t in airl["data"]} == {"AIRL: true return", "AIRL: true return ± se"}
+    captions = " ".join(messages(at, "caption"))
+    assert "nats" in captions and "can be negative" in captions and "different quantities" in captions
 
 
 @pytest.mark.parametrize("bc_env_steps", [math.nan, 0.0])
-def test_curves_against_environment_steps(open_app, complete_results, bc_env_steps):
+def test_curves_shared_axis_leaves_out_methods_without_environment_steps(open_app, complete_results, bc_env_steps):
     bc = complete_results / "online" / "reacher-bc" / "curves.csv"
-    pd.read_csv(bc).assign(env_steps=bc_env_steps).to_csv(bc, index=False)
+    pd.read_csv(bc).assign(env_steps=bc_env_steps, true_return=1.0).to_csv(bc, index=False)
     frame = pd.read_csv(complete_results / "online" / "reacher-evil" / "curves.csv")
     at = open_app(complete_results, CURVES)
-    at.radio(key="curves-x").set_value("environment steps").run()
-    assert not at.exception
-    fig = figures_by_title(at)["Reacher: cross-entropy"]
-    assert fig["layout"]["xaxis"]["title"]["text"] == "environment steps"
+    fig = figures_by_title(at)["Reacher: true return against environment steps"]
     np.testing.assert_allclose(plotly_array(trace(fig, "EvIL")["x"]), sorted(frame["env_steps"].unique()))
     assert "BC" not in {t["name"] for t in fig["data"]}  # BC takes no environment steps
-    assert any("BC: no cross-entropy against environment steps" in t for t in messages(at, "caption"))
+
+
+def test_curves_smoothing_is_a_rolling_mean(open_app, complete_results):
+    frame = pd.read_csv(complete_results / "online" / "gridworld-evil" / "curves.csv")
+    raw = frame.groupby("step")["cross_entropy"].mean()
+    at = open_app(complete_results, CURVES)
+    at.select_slider(key="curves-smooth").set_value(5).run()
+    assert not at.exception
+    fig = figures_by_title(at)["Gridworld: EvIL per generation"]
+    name = next(t["name"] for t in fig["data"] if not t["name"].endswith("± se"))
+    expected = raw.rolling(5, center=True, min_periods=1).mean().to_numpy()
+    np.testing.assert_allclose(plotly_array(trace(fig, name)["y"]), expected)
+
+
+def test_curves_caption_counts_seeds_present_at_each_point(open_app, complete_results):
+    file = complete_results / "online" / "gridworld-airl" / "curves.csv"
+    frame = pd.read_csv(file)
+    # Cut at a row boundary: seed 2 stops at iteration 20 of 30 (what a copy interrupted between rows leaves).
+    frame[(frame["seed"] < 2) | (frame["step"] <= 20)].to_csv(file, index=False)
+    at = open_app(complete_results, CURVES)
+    captions = " ".join(messages(at, "caption"))
+    assert "AIRL: 3 seeds (0, 1, 2); only 2 at 10 of 30 iterations, from 21 (seed 2 stops at 20)" in captions
+    assert "EvIL: 3 seeds (0, 1, 2) at every generation" in captions
+    line = trace(figures_by_title(at)["Gridworld: true return against environment steps"], "AIRL")
+    assert list(plotly_array(line["customdata"])[:, 1][-10:]) == [2] * 10
+
+
+def test_curves_show_nonfinite_members_when_recorded(open_app, complete_results):
+    file = complete_results / "online" / "reacher-evil" / "curves.csv"
+    frame = pd.read_csv(file)
+    frame.assign(nonfinite_members=(frame["step"] % 7 == 0).astype(float) * 2).to_csv(file, index=False)
+    at = open_app(complete_results, CURVES)
+    figures = figures_by_title(at)
+    fig = figures["Reacher: EvIL members with a non-finite fitness"]
+    y = plotly_array(trace(fig, "non-finite members")["y"])
+    assert y.max() == 2.0 and y.min() == 0.0
+    assert "Gridworld: EvIL members with a non-finite fitness" not in figures  # absent column: no chart
 
 
 def test_curves_show_evil_diagnostics(open_app, complete_results):
@@ -415,8 +483,9 @@ def test_curves_missing_method_names_its_stage(open_app, complete_results):
     assert not at.exception and not at.error
     infos = messages(at, "info")
     assert len(infos) == 1 and "reacher-bc/curves.csv" in infos[0] and "dvc repro online@reacher-bc" in infos[0]
-    fig = figures_by_title(at)["Reacher: cross-entropy"]
+    fig = figures_by_title(at)["Reacher: true return against environment steps"]
     assert {t["name"] for t in fig["data"]} == {"EvIL", "EvIL ± se", "AIRL", "AIRL ± se"}
+    assert "Reacher: BC per epoch" not in figures_by_title(at)
 
 
 @pytest.mark.parametrize(
@@ -435,7 +504,8 @@ def test_curves_malformed_csv_names_the_file(open_app, complete_results, edit, r
     assert not at.exception
     errors = messages(at, "error")
     assert len(errors) == 1 and "gridworld-airl/curves.csv" in errors[0] and reason in errors[0], errors
-    assert "Gridworld: true return" in figures_by_title(at)  # EvIL and BC still drawn
+    assert "Gridworld: true return against environment steps" in figures_by_title(at)  # EvIL still drawn
+    assert "Gridworld: BC per epoch" in figures_by_title(at)
 
 
 # --------------------------------------------------------------------------------------------- Rewards
@@ -471,7 +541,7 @@ def test_rewards_page_draws_each_layout_and_stage_beside_the_truth(open_app, com
     np.testing.assert_allclose(plotly_array(trace(learned, "reward")["customdata"]), maps["test_stage1"])  # raw values
     assert trace(learned, "goal 1 (found)") and trace(learned, "goal 2")
     assert not any(t.get("name") == "wall" for t in grid["true reward, stage 0"]["data"])
-    reacher = {title for title in figures if "stage" not in title}
+    reacher = {title for title in figures if "stage" not in title and "every seed" not in title}
     assert reacher == {"true reward", "EvIL seed 0"}
     assert any("min-max scaled" in text for text in messages(at, "caption"))
 

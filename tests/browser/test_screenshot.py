@@ -14,13 +14,16 @@ import base64
 import io
 import itertools
 import json
+import math
 import os
 import shutil
 import signal
 import socket
+import statistics
 import subprocess
 import sys
 import time
+import urllib.parse
 import urllib.request
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -34,6 +37,7 @@ from websockets.sync.client import ClientConnection, connect
 REPO_ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(REPO_ROOT / "tests" / "app"))
 from synthetic_results import write_synthetic_results  # noqa: E402
+from synthetic_sweeps import expected_value, write_synthetic_sweep  # noqa: E402
 
 CHROMIUM = Path("/usr/bin/chromium")
 WIDTH, HEIGHT = 1400, 1850  # tall enough for the first tab's demos and curve
@@ -51,11 +55,19 @@ READY_JS = """(() => {
     exceptions: [...document.querySelectorAll('[data-testid="stException"]')].map(e => e.innerText),
     errors: [...document.querySelectorAll('[data-testid="stAlertContentError"]')].map(e => e.innerText),
     tables: document.querySelectorAll('[data-testid="stDataFrame"]').length,
+    static_tables: [...document.querySelectorAll('[data-testid="stTable"] table')].map(
+      t => [...t.rows].map(r => [...r.cells].map(c => c.innerText.trim()))),
     plots: plots.length,
     drawn: plots.filter(p => p.querySelector('.main-svg .trace, .main-svg .hm')).length,
     boxes: plots.map(p => { const r = p.getBoundingClientRect(); return [r.x, r.y, r.width, r.height]; }),
   };
 })()"""
+# The Sweeps page's metric-against-param chart as plotly holds it: each mean line's x, y and the runs behind it.
+SWEEP_JS = """(() => { try {
+  return [...document.querySelectorAll('.js-plotly-plot')].flatMap(p => p._fullData || [])
+    .filter(t => t.mode === 'lines+markers')
+    .map(t => ({x: Array.from(t.x), y: Array.from(t.y), runs: Array.from(t.customdata, c => c[2])}));
+} catch (e) { return String(e); } })()"""
 
 
 def _free_port() -> int:
@@ -76,7 +88,7 @@ def _stop(process: subprocess.Popen) -> None:
 
 
 @contextmanager
-def streamlit_server(results: Path, log: Path) -> Iterator[str]:
+def streamlit_server(results: Path, log: Path, repo: Path | None = None) -> Iterator[str]:
     """``streamlit run app/main.py`` (the user's command) on a free local port; yields the base URL."""
     port = _free_port()
     streamlit = Path(sys.executable).with_name("streamlit")
@@ -84,6 +96,8 @@ def streamlit_server(results: Path, log: Path) -> Iterator[str]:
     command += ["--server.headless", "true", "--server.port", str(port), "--server.address", "127.0.0.1"]
     command += ["--server.fileWatcherType", "none"]
     env = {**os.environ, "EVIL_RESULTS": str(results)}
+    if repo is not None:
+        env["EVIL_REPO"] = str(repo)  # the Sweeps page's dvc experiments
     with log.open("wb") as out:
         process = subprocess.Popen(
             command, cwd=REPO_ROOT, env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True
@@ -114,12 +128,15 @@ class Page:
     def __init__(self, socket_: ClientConnection):
         self._socket = socket_
         self._ids = itertools.count(1)
+        self.requests: list[str] = []  # every URL the page asked for (Network.requestWillBeSent)
 
     def call(self, method: str, **params) -> dict:
         message_id = next(self._ids)
         self._socket.send(json.dumps({"id": message_id, "method": method, "params": params}))
         while True:  # events arrive interleaved with replies; only our reply matters
             message = json.loads(self._socket.recv(timeout=60))
+            if message.get("method") == "Network.requestWillBeSent":
+                self.requests.append(message["params"]["request"]["url"])
             if message.get("id") == message_id:
                 if "error" in message:
                     raise RuntimeError(f"{method}: {message['error']}")
@@ -172,6 +189,7 @@ def chromium(profile: Path) -> Iterator[Page]:
             tab = next(t for t in json.load(response) if t["type"] == "page")
         with connect(tab["webSocketDebuggerUrl"], max_size=None) as socket_:
             page = Page(socket_)
+            page.call("Network.enable")
             page.call("Emulation.setDeviceMetricsOverride", width=WIDTH, height=HEIGHT, deviceScaleFactor=1,
                       mobile=False)  # fmt: skip
             yield page
@@ -188,20 +206,75 @@ def _colours(pixels: np.ndarray) -> int:
     return len(np.unique((flat[:, 0] << 16) | (flat[:, 1] << 8) | flat[:, 2]))
 
 
+def _is_local(url: str) -> bool:
+    scheme, _, rest = url.partition(":")
+    if scheme in ("data", "blob", "about"):
+        return True
+    host = urllib.parse.urlsplit(url).hostname
+    return host in ("127.0.0.1", "localhost", "::1")
+
+
+def _expected(results: Path, stage: str, env: str, method: str, dynamics: str) -> str:
+    """A matrix cell from summary.json: normalised return, mean ± standard error (n seeds)."""
+    rows = json.loads((results / "summary.json").read_text())["rows"]
+    values = [r["normalized_return"] for r in rows if (r["stage"], r["env"], r["method"], r["dynamics"]) == (
+        stage, env, method, dynamics)]  # fmt: skip
+    mean, se = statistics.mean(values), statistics.stdev(values) / math.sqrt(len(values))
+    return f"{mean:.4g} ± {se:.2g} (n={len(values)})"
+
+
 def test_dashboard_renders_in_chromium(tmp_path):
     if not CHROMIUM.exists():
         pytest.fail(f"{CHROMIUM} is missing: `bash .ci/run` installs it (apt-get install -y chromium)")
     results = write_synthetic_results(tmp_path / "results")
-    with streamlit_server(results, tmp_path / "streamlit.log") as url, chromium(tmp_path / "profile") as page:
+    repo = write_synthetic_sweep(tmp_path / "sweep")  # two real `dvc exp run` experiments
+    with (
+        streamlit_server(results, tmp_path / "streamlit.log", repo) as url,
+        chromium(tmp_path / "profile") as page,
+    ):
         # A deep link first, on a fresh server: this is what broke when the pages lived in app/pages/.
         experts = page.load(f"{url}/experts")
         shot = page.screenshot()
         overview = page.load(url)
+        overview_shot = page.screenshot()
+        sweeps = page.load(f"{url}/sweeps")
+        sweeps_shot = page.screenshot()
+        sweep_lines = page.evaluate(SWEEP_JS)
+        page.evaluate("1")  # read the last network events
+        requests = list(page.requests)
 
     (tmp_path / "dashboard.png").write_bytes(shot)
-    for name, state in (("Experts & demos", experts), ("Overview", overview)):
+    (tmp_path / "overview.png").write_bytes(overview_shot)
+    (tmp_path / "sweeps.png").write_bytes(sweeps_shot)
+    outside = [u for u in requests if not _is_local(u)]
+    assert requests and not outside, f"the page fetched from outside localhost: {outside}"
+    for name, state in (("Experts & demos", experts), ("Overview", overview), ("Sweeps", sweeps)):
         assert not state["exceptions"] and not state["errors"], (name, state)
-    assert overview["tables"] == 1 and overview["plots"] == 0
+    # Overview: the recovered parameters and the long table (data frames), the two comparison matrices and the
+    # references (static tables), a bar chart beside each matrix; the matrices' cells as summary.json gives them.
+    assert (
+        overview["tables"] == 2 and len(overview["static_tables"]) == 3 and overview["plots"] == 2 == overview["drawn"]
+    ), overview
+    matrix = overview["static_tables"][0]
+    header = matrix[0]
+    assert header[:5] == ["env", "dynamics", "EvIL", "BC", "AIRL"], header
+    cells = {(r[0], r[1]): dict(zip(header, r, strict=True)) for r in matrix[1:]}
+    assert cells[("gridworld", "test")]["BC"] == _expected(results, "transfer", "gridworld", "bc", "test")
+    assert cells[("reacher", "train")]["EvIL"].removeprefix("★ ") == _expected(
+        results, "online", "reacher", "evil", "train"
+    )
+    # Sweeps: the experiments table and the points table; one chart, drawn: both experiments and the baseline at
+    # their sigma, each the mean over seeds of the stage's made-up train rows.
+    assert sweeps["tables"] == 2 and sweeps["plots"] == 1 == sweeps["drawn"], sweeps
+    assert isinstance(sweep_lines, list) and len(sweep_lines) == 1, sweep_lines
+    (line,) = sweep_lines
+    assert line["x"] == [0.03, 0.1, 0.3] and line["runs"] == ["sigma-0.03", "master (baseline)", "sigma-0.3"], line
+    for sigma, y in zip(line["x"], line["y"], strict=True):
+        assert y == pytest.approx(statistics.mean(expected_value(sigma, seed, "train") for seed in (0, 1, 2)))
+    sweep_pixels = _rgb(sweeps_shot)
+    for x, y, width, height in sweeps["boxes"]:
+        chart = sweep_pixels[int(y) : int(y + height), int(x) : int(x + width)]
+        assert chart.size and (chart.max(axis=2) - chart.min(axis=2) > 80).mean() > 0.001, "sweep chart not drawn?"
     # The first tab shows three gridworld demos (train, validation, test layouts) and one training curve.
     assert experts["tables"] == 1 and experts["plots"] == 4 == experts["drawn"], experts
 
