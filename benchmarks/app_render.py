@@ -22,7 +22,7 @@ from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT / "tests" / "browser"))
-from test_screenshot import READY_JS, Page, chromium, streamlit_server  # noqa: E402
+from test_screenshot import READY_JS, Page, chromium, page_drawn, streamlit_server  # noqa: E402
 
 PAGES = {"Overview": "", "Experts & demos": "experts", "Training curves": "curves", "Rewards": "rewards"}
 STABLE_S = 0.3  # the ready state must hold this long (it is subtracted from the time)
@@ -51,13 +51,7 @@ def render_seconds(page: Page, url: str | None, title: str, timeout: float = 120
     ready_since, previous = None, None
     while time.monotonic() - start < timeout:
         state = page.evaluate(READY_JS)
-        ready = (
-            state["script"] == "notRunning"
-            and state["connection"] == "CONNECTED"
-            and state["skeletons"] == 0
-            and state["drawn"] == state["plots"]
-            and page.evaluate(TITLE_JS) == title
-        )
+        ready = page_drawn(state) and page.evaluate(TITLE_JS) == title
         if ready and state == previous:
             if ready_since is not None and time.monotonic() - ready_since >= STABLE_S:
                 return ready_since - start

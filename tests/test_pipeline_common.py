@@ -40,22 +40,29 @@ def test_workers_default_and_bad_value(monkeypatch):
         workers(3)
 
 
+def start_stage_with_two_workers(pids: Path, worker: str, **popen):
+    """A stand-in stage (a subprocess) mapping `worker` of this module over seeds 0 and 1 in two worker
+    processes, each of which records its pid as a file in `pids`; returns (the stage, its workers' pids) once
+    both have started."""
+    script = (
+        "import functools\n"
+        "from pipeline.common import map_seeds\n"
+        f"from tests.test_pipeline_common import {worker}\n"
+        f"map_seeds(functools.partial({worker}, {str(pids)!r}), [0, 1])\n"
+    )
+    env = {**os.environ, "EVIL_WORKERS": "2", "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
+    proc = subprocess.Popen([sys.executable, "-c", script], env=env, **popen)
+    deadline = time.time() + 120
+    while time.time() < deadline and len([p for p in pids.glob("*") if p.name.isdigit()]) < 2:
+        assert proc.poll() is None, "the stage ended before its workers started"
+        time.sleep(0.05)
+    return proc, [int(p.name) for p in pids.glob("*") if p.name.isdigit()]
+
+
 def test_workers_die_with_a_killed_stage(tmp_path):
     """A SIGKILLed parent leaves no worker running on (it would write files beside the rerun)."""
     pids = tmp_path / "pids"
-    script = (
-        "import os, time, functools\n"
-        "from pipeline.common import map_seeds\n"
-        "from tests.test_pipeline_common import record_and_sleep\n"
-        f"map_seeds(functools.partial(record_and_sleep, {str(pids)!r}), [0, 1])\n"
-    )
-    env = {**os.environ, "EVIL_WORKERS": "2", "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
-    proc = subprocess.Popen([sys.executable, "-c", script], env=env)
-    deadline = time.time() + 120
-    while time.time() < deadline and len(list(pids.glob("*"))) < 2:
-        assert proc.poll() is None, "the stage ended before its workers started"
-        time.sleep(0.05)
-    workers_ = [int(p.name) for p in pids.glob("*")]
+    proc, workers_ = start_stage_with_two_workers(pids, "record_and_sleep")
     assert len(workers_) == 2
     proc.send_signal(signal.SIGKILL)
     proc.wait()
@@ -92,19 +99,7 @@ def record_sleep_and_write(folder: str, seed: int) -> None:
 def test_an_interrupted_stage_stops_its_workers_at_once(tmp_path):
     """SIGINT to the stage alone (not its process group): its workers are killed, none writes after it."""
     pids = tmp_path / "pids"
-    script = (
-        "import functools\n"
-        "from pipeline.common import map_seeds\n"
-        "from tests.test_pipeline_common import record_sleep_and_write\n"
-        f"map_seeds(functools.partial(record_sleep_and_write, {str(pids)!r}), [0, 1])\n"
-    )
-    env = {**os.environ, "EVIL_WORKERS": "2", "PYTHONPATH": str(Path(__file__).resolve().parents[1])}
-    proc = subprocess.Popen([sys.executable, "-c", script], env=env, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 120
-    while time.time() < deadline and len([p for p in pids.glob("*") if p.name.isdigit()]) < 2:
-        assert proc.poll() is None, "the stage ended before its workers started"
-        time.sleep(0.05)
-    workers_ = [int(p.name) for p in pids.glob("*") if p.name.isdigit()]
+    proc, workers_ = start_stage_with_two_workers(pids, "record_sleep_and_write", stderr=subprocess.DEVNULL)
     proc.send_signal(signal.SIGINT)
     assert proc.wait(timeout=30) != 0
     time.sleep(4)  # past the workers' sleep: a surviving worker would have written by now

@@ -122,6 +122,16 @@ def streamlit_server(results: Path, log: Path, repo: Path | None = None) -> Iter
         _stop(process)
 
 
+
+def page_drawn(state: dict) -> bool:
+    """READY_JS's state of a page that is done: script finished, connected, no skeletons, every plot drawn."""
+    return (
+        state["script"] == "notRunning"
+        and state["connection"] == "CONNECTED"
+        and state["skeletons"] == 0
+        and state["drawn"] == state["plots"]
+    )
+
 class Page:
     """A minimal DevTools-protocol client for one browser tab."""
 
@@ -152,12 +162,7 @@ class Page:
         while time.monotonic() < deadline:
             time.sleep(0.5)
             state = self.evaluate(READY_JS)
-            ready = (
-                state["script"] == "notRunning"
-                and state["connection"] == "CONNECTED"
-                and state["skeletons"] == 0
-                and state["drawn"] == state["plots"]
-            )
+            ready = page_drawn(state)
             if ready and state == previous:
                 return state
             previous = state if ready else None
