@@ -122,7 +122,6 @@ def streamlit_server(results: Path, log: Path, repo: Path | None = None) -> Iter
         _stop(process)
 
 
-
 def page_drawn(state: dict) -> bool:
     """READY_JS's state of a page that is done: script finished, connected, no skeletons, every plot drawn."""
     return (
@@ -131,6 +130,7 @@ def page_drawn(state: dict) -> bool:
         and state["skeletons"] == 0
         and state["drawn"] == state["plots"]
     )
+
 
 class Page:
     """A minimal DevTools-protocol client for one browser tab."""
