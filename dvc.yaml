@@ -2,9 +2,15 @@
 # A stage lists exactly the params it reads, so changing one knob reruns only what depends on it.
 stages:
   experts:
-    foreach: [gridworld, pointmass, reacher, cartpole]
+    # `truth`: where the truth of the environment-recovery demo sets an env's experts also make lives (pointmass's
+    # obstacle / no-obstacle / transfer sets: envs.pointmass; cartpole's gravity set: recovery.cartpole.gravity).
+    foreach:
+      gridworld: {truth: envs.gridworld}
+      pointmass: {truth: envs.pointmass}
+      reacher: {truth: envs.reacher}
+      cartpole: {truth: recovery.cartpole.gravity}
     do:
-      cmd: python -m pipeline.experts ${item}
+      cmd: python -m pipeline.experts ${key}
       deps:
         - pipeline/experts.py
         - pipeline/common.py
@@ -19,32 +25,36 @@ stages:
         - evil/demos.py
         - evil/evaluate.py
         - evil/oracles.py
+        - evil/recovery.py
         - evil/envs
       params:
         - scale
         - seeds
         - evaluation
-        - envs.${item}
-        - experts.${item}
+        - envs.${key}
+        - experts.${key}
+        - ${item.truth}
         - profiles.smoke.evaluation
-        - profiles.smoke.experts.${item}
+        - profiles.smoke.experts.${key}
         - profiles.paper.evaluation
-        - profiles.paper.experts.${item}
+        - profiles.paper.experts.${key}
       outs:
-        - data/experts/${item}
-        - results/experts/${item}/trajectories.npz:
+        - data/experts/${key}
+        - results/experts/${key}/trajectories.npz:
             cache: false
-        - results/experts/${item}/summary_rows.json:
+        - results/experts/${key}/summary_rows.json:
+            cache: false
+        - results/experts/${key}/recovery_sets.json:
             cache: false
       metrics:
-        - results/experts/${item}/metrics.json:
+        - results/experts/${key}/metrics.json:
             cache: false
       plots:
-        - results/experts/${item}/curve_train.csv:
+        - results/experts/${key}/curve_train.csv:
             cache: false
             x: env_steps
             y: true_return
-        - results/experts/${item}/curve_test.csv:
+        - results/experts/${key}/curve_test.csv:
             cache: false
             x: env_steps
             y: true_return
@@ -165,9 +175,116 @@ stages:
         - results/transfer/${key}/metrics.json:
             cache: false
 
+  underspecified:
+    foreach: [obstacle, no-obstacle]
+    do:
+      cmd: python -m pipeline.underspecified ${item}
+      deps:
+        - pipeline/underspecified.py
+        - pipeline/common.py
+        - pipeline/judge.py
+        - evil/recovery.py
+        - evil/es.py
+        - evil/runner.py
+        - evil/ppo.py
+        - evil/rewards.py
+        - evil/networks.py
+        - evil/fitness.py
+        - evil/fitness_health.py
+        - evil/distill.py
+        - evil/sharding.py
+        - evil/checkpoint.py
+        - evil/transfer.py
+        - evil/evaluate.py
+        - evil/demos.py
+        - evil/demo_checks.py
+        - evil/contract.py
+        - evil/config.py
+        - evil/params.py
+        - evil/schema.py
+        - evil/io.py
+        - evil/envs
+        - data/experts/pointmass
+        - results/experts/pointmass/recovery_sets.json
+      params:
+        - scale
+        - seeds
+        - evaluation
+        - envs.pointmass
+        - recovery.pointmass
+        - transfer.pointmass
+        - profiles.smoke.recovery.pointmass
+        - profiles.smoke.evaluation
+        - profiles.smoke.transfer.pointmass
+      outs:
+        - data/underspecified/${item}
+        - results/underspecified/${item}/recovered.json:
+            cache: false
+        - results/underspecified/${item}/arena.npz:
+            cache: false
+        - results/underspecified/${item}/summary_rows.json:
+            cache: false
+      metrics:
+        - results/underspecified/${item}/metrics.json:
+            cache: false
+      plots:
+        - results/underspecified/${item}/trajectory.csv:
+            cache: false
+            x: generation
+
+  gravity:
+    foreach: [cartpole]
+    do:
+      cmd: python -m pipeline.gravity ${item}
+      deps:
+        - pipeline/gravity.py
+        - pipeline/common.py
+        - evil/recovery_gravity.py
+        - evil/recovery.py
+        - evil/es.py
+        - evil/runner.py
+        - evil/fitness.py
+        - evil/fitness_health.py
+        - evil/checkpoint.py
+        - evil/ppo.py
+        - evil/networks.py
+        - evil/rewards.py
+        - evil/distill.py
+        - evil/demos.py
+        - evil/demo_checks.py
+        - evil/evaluate.py
+        - evil/sharding.py
+        - evil/baselines
+        - evil/envs
+        - evil/contract.py
+        - evil/config.py
+        - evil/params.py
+        - evil/schema.py
+        - evil/io.py
+        - data/experts/${item}
+      params:
+        - scale
+        - seeds
+        - recovery.${item}
+        - profiles.smoke.recovery.${item}
+      outs:
+        - results/gravity/${item}/recovered.json:
+            cache: false
+        - results/gravity/${item}/summary_rows.json:
+            cache: false
+      metrics:
+        - results/gravity/${item}/metrics.json:
+            cache: false
+      plots:
+        - results/gravity/${item}/trajectory.csv:
+            cache: false
+            x: generation
+            y: gravity
+
   report:
     cmd: python -m pipeline.report
     deps:
+      - params.yaml  # its digest is recorded in results/provenance.json
       - pipeline/report.py
       - pipeline/claims.py
       - evil/contract.py
@@ -192,8 +309,17 @@ stages:
       - results/transfer/reacher-bc/summary_rows.json
       - results/transfer/reacher-airl/summary_rows.json
       - results/online/reacher-evil/curves.csv
+      - results/underspecified/obstacle/summary_rows.json
+      - results/underspecified/obstacle/recovered.json
+      - results/underspecified/no-obstacle/summary_rows.json
+      - results/underspecified/no-obstacle/recovered.json
+      - results/underspecified/no-obstacle/arena.npz
+      - results/gravity/cartpole/summary_rows.json
+      - results/gravity/cartpole/recovered.json
     outs:
       - results/summary.json:
           cache: false
       - results/claims.json:
+          cache: false
+      - results/provenance.json:
           cache: false

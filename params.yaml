@@ -23,6 +23,9 @@ envs:
     goal_x: 0.75
     goal_y: 0.75
     val_obstacle_theta: -0.785398  # validation: the obstacle mirrored below the diagonal
+    transfer_obstacle_r: 0.45      # underspecified@obstacle's transfer arena (same fixed goal): below the diagonal,
+    transfer_obstacle_theta: 0.0   # off the demos' obstacle
+    transfer_obstacle_radius: 0.2
   reacher:            # gymnax Reacher-misc, T=200; test: stronger torque
     test_torque_scale: 10.0
     val_torque_scale: 5.0
@@ -222,6 +225,54 @@ baselines:
       ppo: {num_envs: 16, num_steps: 100, num_minibatches: 4, update_epochs: 4, lr: 0.001, normalize_obs: true,
             init_log_std: -0.5, ent_coef: 0.0}
 
+# --- environment recovery (stages underspecified@obstacle, underspecified@no-obstacle, gravity@cartpole) -------
+recovery:
+  pointmass:          # the truths are envs.pointmass (obstacle_*, goal_x, goal_y); the demos keep the goal fixed
+    reward: goal_distance   # r = -||pos - goal||, the goal a genome leaf; mlp: evil.reward's network instead
+    init_goal_x: 0.0        # where the search starts (env units): the arena centre, no truth's neighbourhood
+    init_goal_y: 0.0
+    init_obstacle_r: 0.3
+    init_obstacle_theta: 0.0
+    init_obstacle_radius: 0.15
+    # Leaves are unconstrained genome values mapped into their ranges (evil.recovery.POINTMASS_RANGES), so sigma
+    # and lr act on the logit scale (theta: radians). Chosen on the default truth, checked on another by override.
+    evil:
+      strategy: open_es
+      population: 16
+      sigma: 0.3
+      lr: 0.1
+      generations: 40
+      warm_start_every: 0
+      eval_seeds: 1
+      inner: {start: 10, every: 1000, fixed: 10, max: 10}
+      distill: {enabled: false}
+      ppo: {num_envs: 32, num_steps: 20, num_minibatches: 4, lr: 0.003, anneal_lr: false, gamma: 0.95, ent_coef: 0.0,
+            init_log_std: -0.5}
+  cartpole:
+    gravity: 15.0     # the demos' gravity (the truth the stage recovers; experts@cartpole rolls out demos there)
+    init_gravity: 9.8 # where the search starts: CartPole's own gravity (the prior), never the truth
+    gravity_low: 2.0  # the genome's gravity leaf u maps into (low, high) by low + (high - low) * sigmoid(u)
+    gravity_high: 30.0
+    learn_reward: false   # CartPole's own reward; true: the reward network (evil.reward) is learned jointly
+    # Fitness = cross-entropy + model_weight x the simulator's one-step error on the demos' transitions (units: the
+    # demos' variance of each dimension's one-step change). The cross-entropy alone is flat in gravity at this scale
+    # (model_weight: 0; see the stage's metrics `fitness_vs_gravity`). 1000: a 1 m/s^2 error costs ~0.014, about the
+    # members' cross-entropy spread, so the transition term orders members whose gravities differ by more.
+    model_weight: 1000.0
+    # sigma and lr act on the logit scale u (near 9.8 in (2, 30), 1 unit of u ~ 5.6 m/s^2).
+    evil:
+      strategy: open_es
+      population: 8
+      sigma: 0.1
+      lr: 0.1
+      generations: 30
+      chunk: 1            # one generation per call: the trajectory reads the ES mean after each
+      warm_start_every: 0
+      eval_seeds: 1
+      inner: {start: 4, every: 10, fixed: 0, max: 8}
+      distill: {enabled: false}   # nothing to distil with CartPole's own reward
+      ppo: {num_envs: 16, num_steps: 64, num_minibatches: 4, lr: 0.0025, anneal_lr: true}
+
 # --- scale profiles: partial overlays of the sections above ---------------------------------------------------
 profiles:
   smoke:                    # the whole pipeline in minutes (tests)
@@ -240,6 +291,9 @@ profiles:
     baselines:
       gridworld: {bc: {epochs: 5}, airl: {episodes_per_iter: 4, disc_steps: 5}}
       reacher: {bc: {epochs: 5}, airl: {episodes_per_iter: 2, disc_steps: 5}}
+    recovery:
+      pointmass: {evil: {population: 4, generations: 3, inner: {start: 2, fixed: 2, max: 2}}}
+      cartpole: {evil: {population: 4, generations: 3, inner: {start: 2, max: 2}, ppo: {num_envs: 8, num_steps: 32}}}
     transfer:
       gridworld: {num_updates: 5, seeds: 1}
       pointmass: {num_updates: 5, seeds: 1}

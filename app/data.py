@@ -48,6 +48,12 @@ evil, airl
     recovered and the true reward at the M landing states of the train demonstrations' transitions (the Rewards
     page's Pearson r on demo states; absent: that column is empty).
 
+``underspecified/{obstacle,no-obstacle}/`` and ``gravity/cartpole/`` (``dvc repro underspecified@obstacle`` ...)
+    the environment-recovery stages' ``recovered.json``, ``trajectory.csv`` and (Point mass) ``arena.npz``: read
+    and checked by ``app.recovery_files``, whose docstring gives their format.
+``provenance.json`` (``dvc repro report``)
+    the commit, ``params.yaml`` digest and date the results came from: read by ``app.provenance`` (the sidebar).
+
 Every loader caches on (path, mtime) and raises ``MissingResult`` (with the command that produces the file)
 or ``MalformedResult`` (naming the file and what is wrong); a results folder that is a file or holds none of
 the pipeline's files raises ``NotAResultsFolder`` (``folder_problem``); ``show_problems`` turns all into messages.
@@ -184,7 +190,7 @@ def _present_dynamics(has: Callable[[str], bool]) -> tuple[str, ...]:
     return tuple(d for d in DYNAMICS if d in REQUIRED_DYNAMICS or has(d))
 
 
-RESULTS_MARKERS = ("summary.json", "claims.json", "experts", "online", "transfer")
+RESULTS_MARKERS = ("summary.json", "claims.json", "experts", "online", "transfer", "underspecified", "gravity")
 
 
 class NotAResultsFolder(ResultsProblem):

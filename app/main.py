@@ -21,13 +21,14 @@ if _REPO_ROOT not in sys.path:
 
 import streamlit as st  # noqa: E402
 
-from app import data  # noqa: E402
+from app import data, provenance  # noqa: E402
 
 PAGES = [
     st.Page("views/overview.py", title="Overview", icon=":material/table_chart:", default=True),
     st.Page("views/experts.py", title="Experts & demos", icon=":material/school:"),
     st.Page("views/curves.py", title="Training curves", icon=":material/show_chart:"),
     st.Page("views/rewards.py", title="Rewards", icon=":material/grid_on:"),
+    st.Page("views/recovery.py", title="Environment recovery", icon=":material/travel_explore:"),
     st.Page("views/sweeps.py", title="Sweeps", icon=":material/tune:"),
 ]
 
@@ -42,4 +43,5 @@ if problem is not None:
     # One message for the whole folder instead of one per missing file; the navigation still works.
     st.error(problem.message, icon=":material/folder_off:")
 else:
+    provenance.sidebar()  # which commit, params.yaml and date these results came from; stale warnings
     page.run()

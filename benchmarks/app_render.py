@@ -24,7 +24,14 @@ REPO_ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO_ROOT / "tests" / "browser"))
 from test_screenshot import READY_JS, Page, chromium, page_drawn, streamlit_server  # noqa: E402
 
-PAGES = {"Overview": "", "Experts & demos": "experts", "Training curves": "curves", "Rewards": "rewards"}
+PAGES = {
+    "Overview": "",
+    "Experts & demos": "experts",
+    "Training curves": "curves",
+    "Rewards": "rewards",
+    "Environment recovery": "recovery",
+    "Sweeps": "sweeps",
+}
 STABLE_S = 0.3  # the ready state must hold this long (it is subtracted from the time)
 POLL_S = 0.05
 

@@ -53,6 +53,11 @@ class PointmassEnv:
     goal_x: float = 0.7
     goal_y: float = 0.7
     val_obstacle_theta: float = -0.785398  # validation dynamics: the obstacle mirrored below the diagonal
+    # The underspecified reward's transfer arena: the recovery demos' fixed goal, another obstacle (its own expert
+    # is trained by experts@pointmass; stage underspecified@obstacle judges the recovered reward there).
+    transfer_obstacle_r: float = at_least(0.45, 0.0)
+    transfer_obstacle_theta: float = 0.0
+    transfer_obstacle_radius: float = positive(0.2)
 
 
 @dataclass(frozen=True)
@@ -219,6 +224,48 @@ TransferEnvsConfig = per_env("TransferEnvsConfig", TransferConfig)
 EvilEnvsConfig = per_env("EvilEnvsConfig", EvilConfig, ONLINE_ENVS)
 
 
+# --- environment recovery (stages underspecified@<experiment>, gravity@cartpole) ------------------------------
+@dataclass(frozen=True)
+class PointmassRecoveryConfig:
+    """Underspecified Pointmass: the obstacle (and the reward's goal) are genome leaves; truths are envs.pointmass.
+
+    Leaves and their ranges: evil.recovery.POINTMASS_RANGES. `reward`: goal_distance (r = -||pos - goal||, the goal
+    a leaf), goal_reach (evil.recovery.GoalReach: a smooth indicator of the step landing on the goal leaf) or mlp
+    (`evil.reward`'s network; its goal estimate is the argmax of the reward over the arena)."""
+
+    reward: str = one_of("goal_distance", ("goal_distance", "goal_reach", "mlp"))
+    init_goal_x: float = 0.0  # the search starts here (env units), far from any particular truth
+    init_goal_y: float = 0.0
+    init_obstacle_r: float = at_least(0.3, 1e-3)
+    init_obstacle_theta: float = 0.0
+    init_obstacle_radius: float = at_least(0.15, 1e-3)
+    evil: EvilConfig = field(default_factory=EvilConfig)
+
+
+@dataclass(frozen=True)
+class CartpoleRecoveryConfig:
+    """CartPole whose gravity is unknown: the genome holds gravity (and optionally the reward)."""
+
+    gravity: float = positive(15.0)  # the truth: the demos' gravity
+    # The genome's gravity leaf u is unconstrained; the simulator sees gravity_low + (high - low) * sigmoid(u),
+    # so every member's gravity lies in (gravity_low, gravity_high). The ES starts at init_gravity (CartPole's own
+    # 9.8: the prior, never the truth). Rule: gravity_low < init_gravity, gravity < gravity_high (the stage checks).
+    init_gravity: float = positive(9.8)
+    gravity_low: float = positive(2.0)
+    gravity_high: float = positive(30.0)
+    learn_reward: bool = False  # False: CartPole's own reward; True: the reward network is learned jointly
+    # Fitness = cross-entropy + model_weight x the simulator's one-step error on the demos' transitions at the
+    # member's gravity (evil.recovery_gravity.transition_error); 0: the cross-entropy alone.
+    model_weight: float = at_least(0.0, 0.0)
+    evil: EvilConfig = field(default_factory=EvilConfig)
+
+
+@dataclass(frozen=True)
+class RecoveryConfig:
+    pointmass: PointmassRecoveryConfig = field(default_factory=PointmassRecoveryConfig)
+    cartpole: CartpoleRecoveryConfig = field(default_factory=CartpoleRecoveryConfig)
+
+
 # --- top level ------------------------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class Config:
@@ -230,6 +277,7 @@ class Config:
     evil: EvilEnvsConfig = field(default_factory=EvilEnvsConfig)
     transfer: TransferEnvsConfig = field(default_factory=TransferEnvsConfig)
     baselines: BaselinesConfig = field(default_factory=BaselinesConfig)
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
     # Partial overlays per scale (names: PROFILES), e.g. profiles.smoke.experts.gridworld.num_updates; `cpu` is the
     # base itself. evil.params checks every profile over the base, selected or not.
     profiles: dict[str, Any] = field(default_factory=dict)

@@ -247,6 +247,135 @@ CLAIMS += [
 ]
 
 
+# --- environment recovery (issue 14): underspecified Pointmass -----------------------------------------------
+def _recovered(ev: Evidence, experiment: str):
+    """(recovered.json, metrics.json) of underspecified@<experiment>, or None when the stage has not run."""
+    try:
+        doc = load_json(ev.results / "underspecified" / experiment / "recovered.json")
+    except FileFormatError:
+        return None
+    m = ev.metrics("underspecified", experiment)
+    return None if m is None else (doc, m)
+
+
+def _not_run(experiment: str):
+    return NOT_RUN, f"results/underspecified/{experiment}/ is missing: run `dvc repro underspecified@{experiment}`"
+
+
+def _obstacle_recovered(ev: Evidence):
+    got = _recovered(ev, "obstacle")
+    if got is None:
+        return _not_run("obstacle")
+    doc, m = got
+    seeds = [k for k in m if k.startswith("seed")]
+    per = []
+    for k in seeds:
+        s, est = m[k], next(d["params"] for d in doc["seeds"] if f"seed{d['seed']}" == k)
+        radius = est["obstacle_radius"]
+        ok = s["centre_error"] <= 0.1 and radius["rel_error"] <= 0.25 and s["goal_error"] <= 0.1
+        per.append(
+            (ok, f"{k}: centre {s['centre_error']:.3f}, radius {radius['rel_error']:.0%}, goal {s['goal_error']:.3f}")
+        )
+    mean = doc["mean"]
+    centre = lambda r, t: np.array([r * np.cos(t), r * np.sin(t)])
+    c_err = float(
+        np.linalg.norm(
+            centre(mean["obstacle_r"]["estimate"], mean["obstacle_theta"]["estimate"])
+            - centre(mean["obstacle_r"]["truth"], mean["obstacle_theta"]["truth"])
+        )
+    )
+    r_rel = mean["obstacle_radius"]["abs_error"] / mean["obstacle_radius"]["truth"]
+    g_err = float(np.hypot(mean["goal_x"]["abs_error"], mean["goal_y"]["abs_error"]))
+    mean_ok = c_err <= 0.1 and r_rel <= 0.25 and g_err <= 0.1
+    n_ok = sum(ok for ok, _ in per)
+    verdict = HOLDS if mean_ok and n_ok >= min(2, len(per)) else FAILS
+    text = f"mean over seeds: centre {c_err:.3f}, radius {r_rel:.0%}, goal {g_err:.3f}; {n_ok}/{len(per)} seeds pass; "
+    return verdict, text + "; ".join(p for _, p in per)
+
+
+def _no_obstacle_out_of_way(ev: Evidence):
+    got = _recovered(ev, "no-obstacle")
+    if got is None:
+        return _not_run("no-obstacle")
+    _, m = got
+    per, ok = [], True
+    for k in sorted(x for x in m if x.startswith("seed")):
+        s = m[k]
+        good = s["demo_positions_inside"] == 0 and (s["radius_over_init"] < 0.25 or s["centre_outside_visited"])
+        ok &= good
+        per.append(
+            f"{k}: {s['demo_positions_inside']} demo positions inside, radius x{s['radius_over_init']:.2f} of its "
+            f"initial one, centre {s['centre_min_demo_distance']:.3f} from the nearest demo position"
+        )
+    return (HOLDS if ok and per else FAILS), "; ".join(per)
+
+
+def _underspecified_transfer(ev: Evidence):
+    got = _recovered(ev, "obstacle")
+    if got is None:
+        return _not_run("obstacle")
+    _, m = got
+    vals = np.array([m[k]["transfer"]["normalized_return"] for k in m if k.startswith("seed")], float)
+    mu, se = mean_se(vals)
+    return (HOLDS if mu >= 0.8 else FAILS), f"normalised return {mu:.3f} ± {se:.3f} over {len(vals)} seeds"
+
+
+CLAIMS += [
+    Claim(
+        "underspecified-obstacle-recovered",
+        "Underspecified Pointmass, demos with the obstacle: the recovered obstacle centre lies within 0.1 of the "
+        "truth, its radius within 25 % and the reward's goal within 0.1, for the mean over seeds and >= 2 of 3 seeds.",
+        _obstacle_recovered,
+    ),
+    Claim(
+        "underspecified-no-obstacle-out-of-way",
+        "Underspecified Pointmass, demos without an obstacle: in every seed no expert demo position lies inside the "
+        "recovered obstacle, and it shrank below a quarter of its initial radius or its centre left the visited "
+        "region.",
+        _no_obstacle_out_of_way,
+    ),
+    Claim(
+        "underspecified-transfer",
+        "Fresh PPO agents trained on the recovered Pointmass reward in an arena with another obstacle reach >= 0.8 "
+        "normalised return (against that arena's own expert and a random policy).",
+        _underspecified_transfer,
+    ),
+]
+
+
+# --- environment recovery (issue 14): CartPole gravity -------------------------------------------------------
+GRAVITY_TOLERANCE = 0.15  # the claim: the seeds' mean estimate within 15 % of the truth
+
+
+def _gravity_recovered(ev: Evidence):
+    path = ev.results / "gravity" / "cartpole" / "recovered.json"
+    try:
+        doc = load_json(path)
+    except FileFormatError:
+        return NOT_RUN, f"{path} is missing: run `dvc repro gravity@cartpole`"
+    m = doc["mean"]["gravity"]
+    rel = abs(m["estimate"] - m["truth"]) / abs(m["truth"])
+    per_seed = ", ".join(f"{s['params']['gravity']['estimate']:.2f}" for s in doc["seeds"])
+    text = (
+        f"truth {m['truth']:.2f}, estimate {m['estimate']:.2f} ± {m['se']:.2f} (n={len(doc['seeds'])}; seeds: "
+        f"{per_seed}; start {doc['seeds'][0]['params']['gravity']['init']:.2f}), relative error {100 * rel:.1f}% "
+        f"(limit {100 * GRAVITY_TOLERANCE:.0f}%); learn_reward={doc.get('learn_reward')}, "
+        f"model_weight={doc.get('model_weight')} (0: the cross-entropy alone)"
+    )
+    return (HOLDS if rel <= GRAVITY_TOLERANCE else FAILS), text
+
+
+CLAIMS += [
+    Claim(
+        "gravity-cartpole-recovered",
+        "CartPole with the simulator known except gravity: EvIL (genome = a gravity leaf, CartPole's own reward; "
+        "fitness = cross-entropy on the demos + model_weight x the simulator's one-step error on the demos' "
+        "transitions) recovers the demonstrations' gravity (recovery.cartpole.gravity), the seeds' mean within 15 %.",
+        _gravity_recovered,
+    ),
+]
+
+
 def judge_all(ev: Evidence) -> list[dict]:
     out = []
     for c in CLAIMS:

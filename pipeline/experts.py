@@ -6,7 +6,11 @@ Writes, for each dynamics `d` in (train, val, test):
   data/experts/<env>/{d}_demos_n<k>.{npz,json} smaller demo sets (`demo_subsets`, e.g. one trajectory)
   data/experts/<env>/{d}_heldout.{npz,json}    held-out expert rollouts for evaluation
   results/experts/<env>/curve_{d}.csv          PPO training curve (update, env_steps, true_return)
-and results/experts/<env>/{metrics.json, trajectories.npz, summary_rows.json}. The workers write under a staging
+and results/experts/<env>/{metrics.json, trajectories.npz, summary_rows.json}. The environment-recovery stages'
+demo sets (`RECOVERY_SETS`: pointmass `obstacle`, `no-obstacle` (fixed goal, the truth obstacle / none) and
+`transfer` (the transfer arena's expert), cartpole `gravity` at `recovery.cartpole.gravity`) are made the same way
+under their own names and keys; their metrics go to results/experts/<env>/recovery_sets.json, so the files above
+do not change with them. The workers write under a staging
 folder; the stage moves every file into place once all dynamics are done (`pipeline.common.Staging`), so an
 interrupted stage leaves no new demos beside old expert metrics.
 """
@@ -23,11 +27,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from evil import oracles
+from evil import oracles, recovery
 from evil.checkpoint import checkpoint_file, fingerprint
 from evil.config import Config
 from evil.demos import env_params_to_dict, policy_act_fn, rollout, save_demos, train_expert
-from evil.envs import DYNAMICS, ENV_NAMES, EnvSpec, make_env_from_config
+from evil.envs import DYNAMICS, ENV_NAMES, EnvSpec, cartpole, make_env_from_config
 from evil.envs import pointmass as pm
 from evil.evaluate import demos_cross_entropy, random_act_fn, summarize
 from evil.io import save_csv, save_json, save_npz, save_params
@@ -93,14 +97,29 @@ def trajectories_for_app(spec: EnvSpec, demos_by_dyn: dict, params_by_dyn: dict,
 
 
 # A dynamics' key is fold_in(seed, KEY_INDEX[d]): fixed per dynamics, so adding one never moves another's expert.
-KEY_INDEX = {"train": 0, "test": 1, "val": 2}
+KEY_INDEX = {"train": 0, "test": 1, "val": 2, "obstacle": 3, "no-obstacle": 4, "transfer": 5, "gravity": 6}
+RECOVERY_SETS = {"pointmass": ("obstacle", "no-obstacle", "transfer"), "cartpole": ("gravity",)}
+
+
+def expert_sets(env_name: str) -> tuple[str, ...]:
+    """Every set `experts@<env>` makes: the dynamics, then the recovery stages' sets."""
+    return tuple(DYNAMICS) + RECOVERY_SETS.get(env_name, ())
+
+
+def set_env_params(spec: EnvSpec, cfg: Config, name: str):
+    """The EnvParams a set's expert acts in: a dynamics' own, or a recovery set's (`evil.recovery`)."""
+    if name in DYNAMICS:
+        return spec.params(name)
+    if spec.name == "pointmass":
+        return recovery.pointmass_set_params(spec.train_params, cfg.envs.pointmass, name)
+    return cartpole.with_gravity(spec.train_params, cfg.recovery.cartpole.gravity)
 
 
 def expert_for_dynamics(env_name: str, cfg: Config, index: int, root: Path = Path()) -> dict:
-    """One dynamics (`DYNAMICS[index]`) of `experts@<env>`: train the expert (checkpointed), write its agent,
-    curve and demonstrations (under `root`: the stage's staging folder), and measure it. Returns its metrics,
-    summary rows and the app's demos."""
-    dyn = DYNAMICS[index]
+    """One set (`expert_sets(env)[index]`: a dynamics or a recovery set) of `experts@<env>`: train the expert
+    (checkpointed), write its agent, curve and demonstrations (under `root`: the stage's staging folder), and
+    measure it. Returns its metrics, summary rows and the app's demos."""
+    dyn = expert_sets(env_name)[index]
     ecfg = getattr(cfg.experts, env_name)
     spec = make_env_from_config(cfg.envs, env_name)
     ppo_cfg = ecfg.ppo
@@ -108,11 +127,14 @@ def expert_for_dynamics(env_name: str, cfg: Config, index: int, root: Path = Pat
     seed = config_seed(cfg)
     data_dir, res_dir = root / DATA / "experts" / env_name, root / RESULTS / "experts" / env_name
     episodes = cfg.evaluation.episodes
-    env_params = spec.params(dyn)
+    env_params = set_env_params(spec, cfg, dyn)
     key = jax.random.fold_in(jax.random.PRNGKey(seed), KEY_INDEX[dyn])
     k_train, k_demo, k_held, k_eval = jax.random.split(key, 4)
     start = time.time()
-    fp = fingerprint(dataclasses.asdict(ecfg), dataclasses.asdict(getattr(cfg.envs, env_name)), seed, dyn)
+    fp_parts = [dataclasses.asdict(ecfg), dataclasses.asdict(getattr(cfg.envs, env_name)), seed, dyn]
+    if dyn == "gravity":  # the one set whose truth lives outside envs.<env> (pointmass's sets: envs.pointmass)
+        fp_parts.append(cfg.recovery.cartpole.gravity)
+    fp = fingerprint(*fp_parts)
     bar = Progress(ecfg.num_updates, f"experts@{env_name} {dyn}")
     agent, curve = train_expert(
         ppo_cfg,
@@ -166,7 +188,7 @@ def expert_for_dynamics(env_name: str, cfg: Config, index: int, root: Path = Pat
         "train_s": train_s,
         "env_steps": int(ecfg.num_updates * ppo_cfg.steps_per_update),
     }
-    if ecfg.convergence_check and dyn != "val":  # the claim is about the train and test experts
+    if ecfg.convergence_check and dyn in ("train", "test"):  # the claim is about the train and test experts
         longer, _ = train_expert(ppo_cfg, spec.env, env_params, k_train, 2 * ecfg.num_updates)
         longer_r, _ = _returns_and_steps(spec, env_params, policy_act_fn(policy, longer), k_eval, episodes)
         m["longer_run_return"] = float(longer_r.mean())
@@ -182,6 +204,9 @@ def expert_for_dynamics(env_name: str, cfg: Config, index: int, root: Path = Pat
     if spec.name == "gridworld":
         m.update(gridworld_demo_quality(spec, env_params, policy, agent, demos))
     common = dict(stage="experts", env=env_name, variant="", seed=seed, dynamics=dyn, wall_s=train_s)
+    if dyn not in DYNAMICS:  # a recovery set: its metrics go to recovery_sets.json, it has no summary rows
+        print(f"{env_name}/{dyn}: " + ", ".join(f"{k}={v:.4g}" for k, v in m.items()))
+        return {"metrics": m, "rows": [], "demos": jax.device_get(demos)}
     rows = [
         summary_row(
             **common,
@@ -208,15 +233,22 @@ def run(env_name: str, cfg: Config) -> None:
     """Both dynamics, side by side in worker processes (`pipeline.common.map_seeds`), then the stage's files."""
     spec = make_env_from_config(cfg.envs, env_name)
     params_by_dyn = {d: spec.params(d) for d in DYNAMICS}  # checked before any work, as are the config's values
+    sets = expert_sets(env_name)
     staging = Staging(f"experts/{env_name}")
     res_dir = staging.root / RESULTS / "experts" / env_name
-    results = map_seeds(functools.partial(expert_for_dynamics, env_name, cfg, root=staging.root), range(len(DYNAMICS)))
-    by_dyn = dict(zip(DYNAMICS, results, strict=True))
+    results = map_seeds(functools.partial(expert_for_dynamics, env_name, cfg, root=staging.root), range(len(sets)))
+    by_dyn = dict(zip(DYNAMICS, results[: len(DYNAMICS)], strict=True))
+    extra = dict(zip(sets[len(DYNAMICS) :], results[len(DYNAMICS) :], strict=True))
+    sets_meta = {
+        n: {**r["metrics"], "env_params": env_params_to_dict(set_env_params(spec, cfg, n))} for n, r in extra.items()
+    }
+    # Written for every env (a DVC output of each experts@ stage); an env without recovery sets lists none.
+    save_json(res_dir / "recovery_sets.json", {"env": env_name, "seed": config_seed(cfg), **sets_meta})
     metrics = {"env": env_name, "seed": config_seed(cfg), **{d: r["metrics"] for d, r in by_dyn.items()}}
     demos_by_dyn = {d: r["demos"] for d, r in by_dyn.items()}
     save_npz(res_dir / "trajectories.npz", **trajectories_for_app(spec, demos_by_dyn, params_by_dyn))
     save_json(res_dir / "metrics.json", metrics)
-    write_stage_summary(res_dir / "summary_rows.json", [row for r in results for row in r["rows"]])
+    write_stage_summary(res_dir / "summary_rows.json", [row for r in by_dyn.values() for row in r["rows"]])
     staging.commit()
 
 

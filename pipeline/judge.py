@@ -133,6 +133,14 @@ def judge_saved_reward(cfg: Config, spec, env_params, dynamics, seed_dir: Path, 
     return judge_reward(cfg, spec, env_params, dynamics, reward, params, key)
 
 
-def write_reward_maps(spec, reward, params, path) -> None:
+def write_reward_maps(spec, reward, params, path, demos=None) -> None:
+    """The reward maps, and (given the train demos) both rewards at the demos' own transitions, so the app can
+    give the Pearson correlation on the states the expert actually visits (`demo_learned`, `demo_true`)."""
     maps = reward_maps(spec, reward, params) if spec.name == "gridworld" else reacher_reward_maps(reward, params)
+    if demos is not None:
+        obs, act, nxt = demos.flat()
+        mask = np.asarray(demos.mask).reshape(-1)
+        learned = jax.jit(jax.vmap(lambda o, a, n: reward(params, o, a, n)))(obs, act, nxt)
+        maps["demo_learned"] = np.asarray(learned, np.float64)
+        maps["demo_true"] = np.asarray(demos.rewards, np.float64).reshape(-1)[mask]
     save_npz(path, **maps)

@@ -150,7 +150,7 @@ def evil_seed(env: str, cfg: Config, seed: int, root: Path = Path()) -> SeedResu
         "fitness_std": np.std(np.asarray(hist["fitness"]), axis=-1),  # the members' spread, each generation
         "nonfinite_members": hist["nonfinite_members"],  # members whose fitness was NaN/inf (ranked last)
     }
-    write_reward_maps(spec, evil.reward, reward_params, out_res / f"reward_maps_seed{seed}.npz")
+    write_reward_maps(spec, evil.reward, reward_params, out_res / f"reward_maps_seed{seed}.npz", demos)
     result = _result(env, "evil", seed, judged, env_steps, wall, extra, curves)
     print(
         f"online@{env}-evil seed {seed}: "
@@ -231,7 +231,7 @@ def airl_seed(env: str, cfg: Config, seed: int, root: Path = Path()) -> SeedResu
         disc_loss=np.asarray(m["disc_loss"]),
     )
     extra = {"iterations": acfg.iterations, "evil_env_steps": evil_steps}
-    write_reward_maps(spec, g, g_params, root / RESULTS / "online" / target / f"reward_maps_seed{seed}.npz")
+    write_reward_maps(spec, g, g_params, root / RESULTS / "online" / target / f"reward_maps_seed{seed}.npz", demos)
     return _done(target, seed, _result(env, "airl", seed, judged, env_steps, wall, extra, curves))
 
 

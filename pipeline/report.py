@@ -2,12 +2,18 @@
 
 Reads results/<stage>/<target>/summary_rows.json (each stage writes its own) and writes the results contract:
 results/summary.json = {"schema": 1, "rows": [...], "recovery": [...]} and
-results/claims.json = {"schema": 1, "claims": [{"id", "text", "verdict", "evidence"}]}.
+results/claims.json = {"schema": 1, "claims": [{"id", "text", "verdict", "evidence"}]} and
+results/provenance.json = {"commit": git HEAD or null, "dirty": bool (null without git), "params_digest" (null
+without params.yaml), "dvc_lock_digest" (null without dvc.lock), "date"}: what the dashboard says the results came
+from.
 """
 
 from __future__ import annotations
 
+import hashlib
+import subprocess
 import sys
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
@@ -46,14 +52,88 @@ def aggregate(rows: list[dict]) -> list[dict]:
     return out
 
 
+GIT_TIMEOUT_S = 10
+# Changes under these do not make the code that made the results differ from the commit: outputs and the lock.
+NOT_SOURCE = ("dvc.lock", "results/", "data/")
+# The report stage's own dvc.lock entry is written after it runs: left out of the digest (as app/provenance.py).
+LOCK_EXCLUDED_STAGES = ("report",)
+
+
+def _git(repo: Path, *args: str) -> str | None:
+    """stdout of ``git -C repo <args>``, or None where git is absent, fails or hangs."""
+    try:
+        done = subprocess.run(
+            ["git", "-C", str(repo), *args], capture_output=True, text=True, timeout=GIT_TIMEOUT_S, check=False
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return done.stdout if done.returncode == 0 else None
+
+
+def dirty(repo: Path) -> bool | None:
+    """Whether tracked files other than dvc.lock, results/ and data/ have uncommitted changes; None without git."""
+    prefix = _git(repo, "rev-parse", "--show-prefix")
+    status = _git(repo, "status", "--porcelain=v1", "-z", "--untracked-files=no", "--", ".")
+    if prefix is None or status is None:
+        return None
+    fields = status.split("\0")
+    paths, i = [], 0
+    while i < len(fields):
+        entry = fields[i]
+        if len(entry) > 3:
+            paths.append(entry[3:])
+            if entry[0] in "RC":  # a rename or copy: its source path follows as its own field
+                i += 1
+                paths.append(fields[i] if i < len(fields) else "")
+        i += 1
+    prefix = prefix.strip()
+    ignored = tuple(prefix + p for p in NOT_SOURCE)
+    return any(not (p == ignored[0] or p.startswith(ignored[1:])) for p in paths if p)
+
+
+def lock_digest(text: bytes) -> str:
+    """sha256 of dvc.lock without the report stage's own entry (DVC writes it after the stage has run).
+
+    Cut from the text, not parsed: DVC writes each stage as a block under ``stages:`` that starts at an indent of
+    two spaces, so the block runs from ``  report:`` to the next line indented two spaces or less.
+    ``app/provenance.py`` computes the same.
+    """
+    kept, skipping = [], False
+    for line in text.decode("utf-8", errors="surrogateescape").splitlines(keepends=True):
+        body = line.rstrip("\r\n")
+        indent = len(body) - len(body.lstrip(" "))
+        if body.strip() and indent <= 2:
+            skipping = indent == 2 and body.strip().removesuffix(":").strip("'\"") in LOCK_EXCLUDED_STAGES
+        if not skipping:
+            kept.append(line)
+    return hashlib.sha256("".join(kept).encode("utf-8", errors="surrogateescape")).hexdigest()
+
+
+def provenance(repo: Path) -> dict:
+    """Which commit and inputs of ``repo`` the results come from, and when."""
+    head = _git(repo, "rev-parse", "HEAD")
+    commit = head.strip() if head else None
+    lock, params = repo / "dvc.lock", repo / "params.yaml"
+    return {
+        "commit": commit,
+        "dirty": dirty(repo) if commit else None,
+        "params_digest": hashlib.sha256(params.read_bytes()).hexdigest() if params.is_file() else None,
+        "dvc_lock_digest": lock_digest(lock.read_bytes()) if lock.is_file() else None,
+        "date": datetime.now(UTC).isoformat(timespec="seconds"),
+    }
+
+
 def run(results: Path = RESULTS) -> dict:
     rows, recovery = collect(results)
+    # The project is the results folder's parent (where params.yaml lies); the dashboard looks there too.
+    made_from = provenance(results.resolve().parent)
     summary = summary_doc(rows, recovery, aggregates=aggregate(rows))
     claims = judge_all(Evidence(rows, results))
     read_claims(claims_doc(claims), results / "claims.json", reading=False)  # a judge's verdict is one of VERDICTS
     # Both files once both exist: a failing claim judge leaves the old pair, never a new summary beside old claims.
     save_json(results / "summary.json", summary)
     save_json(results / "claims.json", claims_doc(claims))
+    save_json(results / "provenance.json", made_from)
     for c in claims:
         print(f"[{c['verdict']}] {c['id']}: {c['evidence']}")
     return {"rows": rows, "claims": claims}

@@ -1,6 +1,48 @@
-import evil  # noqa: F401, I001  (sets the safe XLA flags before jax is imported)
+import os
+import sys
+from pathlib import Path
 
-import pytest
+# One persistent XLA compilation cache for the whole suite and every process it starts (stage subprocesses, `dvc
+# exp` runs, CLIs, both xdist workers): the repository's own `.jax_cache/` (git-ignored; `pipeline/__init__.py`
+# uses it for the stages too). Most of the suite's time on a CPU is compiling; a program is keyed by its HLO,
+# flags and jax version, so any change to the code compiles afresh and what runs is the same executable either
+# way. A JAX_COMPILATION_CACHE_DIR of the caller's own wins (an empty folder measures a cold run).
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(Path(__file__).resolve().parent.parent / ".jax_cache"))
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.2")
+
+import evil  # noqa: E402, F401, I001  (sets the safe XLA flags before jax is imported)
+import pytest  # noqa: E402
+
+if "jax" in sys.modules:  # a plugin imported jax before the environment was set: it read its config already
+    jax = sys.modules["jax"]
+    jax.config.update("jax_compilation_cache_dir", os.environ["JAX_COMPILATION_CACHE_DIR"])
+    jax.config.update(
+        "jax_persistent_cache_min_compile_time_secs", float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"])
+    )
+
+# The files that take longest (pytest --durations on the 2-core CPU), heaviest first: `--dist loadfile` keeps a file
+# on one worker, and xdist's own order (most tests first) started the smoke pipeline last, alone, for minutes.
+HEAVIEST_FIRST = (
+    "tests/test_pipeline.py",
+    "tests/app/test_app_sweeps.py",
+    "tests/test_es.py",
+    "tests/test_transfer.py",
+    "tests/test_ppo.py",
+    "tests/test_airl.py",
+    "tests/test_gravity.py",
+    "tests/test_recovery.py",
+    "tests/app/test_app_pages.py",
+    "tests/test_stage_faults.py",
+    "tests/test_oracles.py",
+    "tests/test_sharding.py",
+    "tests/test_pipeline_common.py",
+    "tests/test_entry_points.py",
+)
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(HEAVIEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::")[0], len(rank)))  # stable: files stay whole
 
 
 @pytest.fixture(scope="session")

@@ -1,10 +1,11 @@
 """The DVC pipeline on the smoke scale, in a throw-away git+dvc copy of this repository.
 
 To keep the suite short this reproduces the `experts` stages (every env) and two `online` stages (EvIL and BC on
-Gridworld) through DVC, and runs the report on what exists. Stage processes share one persistent XLA compilation
-cache, so the programs that the sweep and the resume test compile again are read back instead. Checks: the results
-contract is written and `dvc status` is clean for what ran; one knob (experts, BC, EvIL) reruns only the stages
-that read it; a queued 2-point sweep runs; a killed stage resumes from its checkpoint to identical metrics.
+Gridworld) through DVC, and runs the report on what exists. Stage processes share the suite's persistent XLA
+compilation cache (tests/conftest.py), so the programs that the sweep and the resume test compile again are read
+back instead. Checks: the results contract is written and `dvc status` is clean for what ran; one knob (experts,
+BC, EvIL) reruns only the stages that read it; a queued 2-point sweep runs; a killed stage resumes from its
+checkpoint to identical metrics.
 """
 
 from __future__ import annotations
@@ -29,15 +30,6 @@ pytestmark = pytest.mark.timeout(1800)
 
 REPO = Path(__file__).resolve().parent.parent
 GIT = ["git", "-c", "user.email=ci@example.invalid", "-c", "user.name=ci"]
-
-
-@pytest.fixture(scope="module", autouse=True)
-def shared_compilation_cache(tmp_path_factory):
-    # Inherited by every stage process (dvc passes the environment on); a cold cache only costs the writes.
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path_factory.mktemp("xla_cache")))
-        mp.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
-        yield
 
 
 def sh(cmd, cwd, timeout=900, check=True):
@@ -174,7 +166,9 @@ def test_queued_two_point_sweep_runs(smoke_repo):
 def test_killed_stage_resumes_from_checkpoint_with_identical_metrics(smoke_repo):
     # One PPO update per chunk and enough of them that the kill lands mid-run however fast the machine is.
     overrides = ["experts.cartpole.chunk=1", "experts.cartpole.num_updates=200"]
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    # The run to be killed reads the suite's compilation cache but writes none: a kill mid-write would leave a cut
+    # entry there for later runs.
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "1e9"}
     cmd = [sys.executable, "-m", "pipeline.experts", "cartpole", *overrides]
     sh(cmd, smoke_repo)
     reference = json.loads((smoke_repo / "results/experts/cartpole/metrics.json").read_text())

@@ -276,9 +276,139 @@ def _reacher_reward_maps(rng: np.random.Generator, method: str) -> dict[str, np.
     }
 
 
-def write_synthetic_results(root: Path, seed: int = 0, with_val: bool = True) -> Path:
-    """Write summary.json, claims.json, experts/<env>/{metrics.json,curve_*.csv,trajectories.npz} and
-    online/<env>-<method>/{curves.csv,reward_maps_seed<s>.npz}.
+# Environment recovery (issue 14; the format of /work/scratch/RECOVERY_FORMAT.md, read by app/recovery_files.py).
+RECOVERY_GENERATIONS = {"obstacle": 12, "no-obstacle": 10, "cartpole": 15}
+POINTMASS_PARAMS = ("goal_x", "goal_y", "obstacle_r", "obstacle_theta", "obstacle_radius")
+POINTMASS_RANGES = ((-1.0, 1.0), (-1.0, 1.0), (0.0, 1.0), (-np.pi, np.pi), (0.05, 0.5))
+POINTMASS_INITS = (0.0, 0.0, 0.3, 0.0, 0.2)
+# (goal x, goal y), (r, theta, radius) of the obstacle, or None: no obstacle in the demos
+RECOVERY_TRUTH = {"obstacle": ((0.6, -0.4), (0.45, 2.2, 0.3)), "no-obstacle": ((0.6, -0.4), None)}
+GRAVITY_TRUTH, GRAVITY_INIT, GRAVITY_RANGE = 12.5, 9.8, (4.0, 20.0)
+ARENA_RESOLUTION = 21
+RECOVERY_DEMOS, RECOVERY_STEPS = 6, 40
+
+
+def _recovered_doc(stage: str, experiment: str, names, truths, inits, ranges, estimates: np.ndarray) -> dict:
+    """recovered.json: per seed and parameter truth / estimate / init / errors / range; the mean ± se."""
+    seeds = []
+    for seed, row in zip(SEEDS, estimates, strict=True):
+        params = {}
+        for name, truth, init, (low, high), estimate in zip(names, truths, inits, ranges, row, strict=True):
+            error = None if truth is None else abs(float(estimate) - truth)
+            relative = None if truth is None or truth == 0 else error / abs(truth)
+            params[name] = {"truth": truth, "estimate": float(estimate), "init": init, "abs_error": error,
+                            "rel_error": relative, "low": low, "high": high}  # fmt: skip
+        seeds.append({"seed": seed, "params": params})
+    mean = {}
+    for j, (name, truth) in enumerate(zip(names, truths, strict=True)):
+        m = float(estimates[:, j].mean())
+        se = float(estimates[:, j].std(ddof=1) / np.sqrt(len(SEEDS)))
+        mean[name] = {"estimate": m, "se": se, "truth": truth, "abs_error": None if truth is None else abs(m - truth)}
+    return {"stage": stage, "experiment": experiment, "params": list(names), "seeds": seeds, "mean": mean,
+            "note": "synthetic"}  # fmt: skip
+
+
+def _history(rng: np.random.Generator, inits, estimates: np.ndarray, generations: int) -> np.ndarray:
+    """float[S, G, P]: the ES mean moving from the initial value to each seed's estimate, with noise."""
+    progress = 1.0 - np.exp(-np.arange(1, generations + 1) / (generations / 4))
+    progress = progress / progress[-1]
+    path = np.asarray(inits)[None, None] + progress[None, :, None] * (
+        estimates[:, None] - np.asarray(inits)[None, None]
+    )
+    path[:, :-1] += rng.normal(0.0, 0.01, path[:, :-1].shape)
+    return path
+
+
+def _trajectory_csv(names, history: np.ndarray) -> str:
+    lines = [",".join(["seed", "generation", *names, "mean_fitness"])]
+    for seed, rows in zip(SEEDS, history, strict=True):
+        for generation, values in enumerate(rows, start=1):
+            fitness = 1.5 * np.exp(-generation / 5) + 0.2
+            lines.append(",".join([str(seed), str(generation), *(f"{v:.6g}" for v in values), f"{fitness:.6g}"]))
+    return "\n".join(lines) + "\n"
+
+
+def _recovery_demos(rng: np.random.Generator, goal, obstacle) -> np.ndarray:
+    """Paths from random starts to the goal, bent around the obstacle (if any); NaN after each ends."""
+    xy = np.full((RECOVERY_DEMOS, RECOVERY_STEPS, 2), np.nan)
+    centre = np.zeros(2) if obstacle is None else obstacle[0] * np.array([np.cos(obstacle[1]), np.sin(obstacle[1])])
+    radius = 0.0 if obstacle is None else obstacle[2]
+    for n in range(RECOVERY_DEMOS):
+        steps = int(rng.integers(RECOVERY_STEPS // 2, RECOVERY_STEPS + 1))
+        start = rng.uniform(-0.2, 1.0, size=2) * [1.0, -1.0]  # the lower right of the arena: an unvisited rest
+        t = np.linspace(0.0, 1.0, steps)[:, None]
+        line = (1 - t) * start + t * np.asarray(goal)
+        offset = line - centre
+        distance = np.linalg.norm(offset, axis=1, keepdims=True)
+        line = np.where(distance < radius * 1.1, centre + offset / np.maximum(distance, 1e-6) * radius * 1.1, line)
+        xy[n, :steps] = line + rng.normal(0.0, 0.01, line.shape)
+    return xy
+
+
+def _goal_field(grid: np.ndarray, goal) -> np.ndarray:
+    gx, gy = np.meshgrid(grid, grid)
+    return -np.hypot(gx - goal[0], gy - goal[1])
+
+
+def _write_pointmass_recovery(folder: Path, rng: np.random.Generator, experiment: str) -> None:
+    goal, obstacle = RECOVERY_TRUTH[experiment]
+    truths = [*goal, *(obstacle if obstacle is not None else (None, None, 0.0))]
+    # A truth-free estimate of the no-obstacle run: a small obstacle where the expert never goes (upper left).
+    centre = [*(obstacle if obstacle is not None else (0.8, 2.4, 0.15))]
+    target = np.array([*goal, *centre])
+    estimates = target + rng.normal(0.0, [0.03, 0.03, 0.04, 0.08, 0.02], size=(len(SEEDS), 5))
+    history = _history(rng, POINTMASS_INITS, estimates, RECOVERY_GENERATIONS[experiment])
+    doc = _recovered_doc("underspecified", experiment, POINTMASS_PARAMS, truths, POINTMASS_INITS, POINTMASS_RANGES,
+                         estimates)  # fmt: skip
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "recovered.json").write_text(json.dumps(doc, indent=1))
+    (folder / "trajectory.csv").write_text(_trajectory_csv(POINTMASS_PARAMS, history))
+    grid = np.linspace(-1.0, 1.0, ARENA_RESOLUTION)
+    learned = np.stack([_goal_field(grid, e[:2]) * 1.1 + 0.05 for e in estimates])
+    np.savez_compressed(
+        folder / "arena.npz",
+        grid_x=grid, grid_y=grid, reward_true=_goal_field(grid, goal), reward_learned=learned,
+        seeds=np.asarray(SEEDS, dtype=np.int64), demo_xy=_recovery_demos(rng, goal, obstacle),
+        goal_true=np.asarray(goal, dtype=float),
+        obstacle_true=np.asarray(obstacle if obstacle is not None else (0.0, 0.0, 0.0), dtype=float),
+        estimates=estimates, inits=np.asarray(POINTMASS_INITS, dtype=float), history=history,
+    )  # fmt: skip
+
+
+def _write_gravity_recovery(folder: Path, rng: np.random.Generator) -> None:
+    estimates = GRAVITY_TRUTH + rng.normal(-0.2, 0.25, size=(len(SEEDS), 1))
+    history = _history(rng, [GRAVITY_INIT], estimates, RECOVERY_GENERATIONS["cartpole"])
+    doc = _recovered_doc(
+        "gravity", "cartpole", ["gravity"], [GRAVITY_TRUTH], [GRAVITY_INIT], [GRAVITY_RANGE], estimates
+    )
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "recovered.json").write_text(json.dumps(doc, indent=1))
+    (folder / "trajectory.csv").write_text(_trajectory_csv(["gravity"], history))
+
+
+def write_recovery_results(root: Path, seed: int = 0) -> Path:
+    """underspecified/{obstacle,no-obstacle}/{recovered.json,trajectory.csv,arena.npz} and
+    gravity/cartpole/{recovered.json,trajectory.csv}."""
+    rng = np.random.default_rng(1000 + seed)  # its own generator: the other synthetic arrays stay as they were
+    for experiment in ("obstacle", "no-obstacle"):
+        _write_pointmass_recovery(root / "underspecified" / experiment, rng, experiment)
+    _write_gravity_recovery(root / "gravity" / "cartpole", rng)
+    return root
+
+
+PROVENANCE = {
+    "commit": "0123456789abcdef0123456789abcdef01234567",
+    "dirty": False,
+    "params_digest": "ab" * 32,
+    "dvc_lock_digest": "cd" * 32,
+    "date": "2026-01-02T03:04:05+00:00",
+}
+
+
+def write_synthetic_results(root: Path, seed: int = 0, with_val: bool = True, with_recovery: bool = True) -> Path:
+    """Write summary.json, claims.json, provenance.json, experts/<env>/{metrics.json,curve_*.csv,trajectories.npz},
+    online/<env>-<method>/{curves.csv,reward_maps_seed<s>.npz} and (with_recovery) the environment-recovery
+    folders (``write_recovery_results``).
 
     with_val: also the validation dynamics (a "val" metrics block, curve_val.csv, val_* arrays, summary rows with
     dynamics "val"), as the pipeline writes now; False: results as written before validation existed."""
@@ -347,4 +477,7 @@ def write_synthetic_results(root: Path, seed: int = 0, with_val: bool = True) ->
                 else:
                     maps = _reacher_reward_maps(rng, method)
                 np.savez_compressed(folder / f"reward_maps_seed{map_seed}.npz", **maps)
+    if with_recovery:
+        write_recovery_results(root, seed)
+    (root / "provenance.json").write_text(json.dumps(PROVENANCE, indent=1))
     return root

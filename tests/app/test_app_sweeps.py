@@ -178,9 +178,7 @@ def test_real_pipeline_experiments_appear_on_the_sweeps_page(open_app, complete_
     sh(["git", "init", "-q"], repo)
     sh([*GIT, "add", "-A"], repo)
     sh([*GIT, "commit", "-qm", "smoke copy"], repo)
-    # One compilation cache for both runs (dvc passes the environment on to the stage): the second reads it back.
-    monkeypatch.setenv("JAX_COMPILATION_CACHE_DIR", str(tmp_path / "xla_cache"))
-    monkeypatch.setenv("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+    # The stages read the suite's compilation cache (tests/conftest.py; dvc passes the environment on).
     for seed in (0, 1):
         sh(dvc("exp", "run", "-q", "-n", f"seed{seed}", "experts@cartpole", "-S", f"seeds=[{seed}]"), repo, 1500)
     monkeypatch.setenv("EVIL_REPO", str(repo))

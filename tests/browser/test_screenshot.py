@@ -245,6 +245,9 @@ def test_dashboard_renders_in_chromium(tmp_path):
         sweeps = page.load(f"{url}/sweeps")
         sweeps_shot = page.screenshot()
         sweep_lines = page.evaluate(SWEEP_JS)
+        recovery = page.load(f"{url}/recovery")
+        (tmp_path / "recovery.png").write_bytes(page.screenshot())
+        sidebar = page.evaluate("document.querySelector('[data-testid=\"stSidebar\"]').innerText")
         page.evaluate("1")  # read the last network events
         requests = list(page.requests)
 
@@ -253,7 +256,8 @@ def test_dashboard_renders_in_chromium(tmp_path):
     (tmp_path / "sweeps.png").write_bytes(sweeps_shot)
     outside = [u for u in requests if not _is_local(u)]
     assert requests and not outside, f"the page fetched from outside localhost: {outside}"
-    for name, state in (("Experts & demos", experts), ("Overview", overview), ("Sweeps", sweeps)):
+    pages = (("Experts & demos", experts), ("Overview", overview), ("Sweeps", sweeps), ("Recovery", recovery))
+    for name, state in pages:
         assert not state["exceptions"] and not state["errors"], (name, state)
     # Overview: the recovered parameters and the long table (data frames), the two comparison matrices and the
     # references (static tables), a bar chart beside each matrix; the matrices' cells as summary.json gives them.
@@ -280,6 +284,11 @@ def test_dashboard_renders_in_chromium(tmp_path):
     for x, y, width, height in sweeps["boxes"]:
         chart = sweep_pixels[int(y) : int(y + height), int(x) : int(x + width)]
         assert chart.size and (chart.max(axis=2) - chart.min(axis=2) > 80).mean() > 0.001, "sweep chart not drawn?"
+    # Environment recovery, first tab (Pointmass with the obstacle): the arena, both reward fields and the estimates
+    # over generations, all drawn; the per-seed, mean and per-generation tables of all three tabs are in the DOM.
+    # The sidebar names the commit the synthetic provenance.json records (every page has it).
+    assert recovery["plots"] == 4 == recovery["drawn"] and recovery["tables"] == 8, recovery
+    assert "Made from commit 0123456789" in sidebar, sidebar
     # The first tab shows three gridworld demos (train, validation, test layouts) and one training curve.
     assert experts["tables"] == 1 and experts["plots"] == 4 == experts["drawn"], experts
 

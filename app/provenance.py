@@ -1,0 +1,145 @@
+"""Which commit, ``params.yaml`` and date the results came from (``provenance.json``, written by the report stage),
+and whether they look stale: shown in the sidebar of every page.
+
+``provenance.json`` (``dvc repro report``): ``{"commit": sha | null, "dirty": bool | null, "params_digest": sha256
+hex | null, "dvc_lock_digest": sha256 hex | null, "date": ISO time}``. The staleness check compares the digests recorded
+there with those of the ``params.yaml`` and ``dvc.lock`` beside the results folder (its parent is taken to be the
+project); a cheap stand-in for ``dvc status``, which would need DVC and the repository. The ``dvc.lock`` digest
+must be computed exactly as ``pipeline/report.py`` computes it (``lock_digest`` below; a test checks both agree).
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import streamlit as st
+
+from app import data
+
+FILE = "provenance.json"
+REPRO_REPORT = "dvc repro report"
+MISSING = "no provenance recorded (results made before the report stage wrote it)"
+# The report stage's own dvc.lock entry is written after it runs, so it is left out of the digest.
+LOCK_EXCLUDED_STAGES = ("report",)
+
+
+def file_digest(text: bytes) -> str:
+    return hashlib.sha256(text).hexdigest()
+
+
+def lock_digest(text: bytes) -> str:
+    """sha256 of dvc.lock without the report stage's own entry (DVC writes it after the stage has run).
+
+    Cut from the text, not parsed: DVC writes each stage as a block under ``stages:`` that starts at an indent of
+    two spaces, so the block runs from ``  report:`` to the next line indented two spaces or less.
+    ``pipeline/report.py`` computes the same.
+    """
+    kept, skipping = [], False
+    for line in text.decode("utf-8", errors="surrogateescape").splitlines(keepends=True):
+        body = line.rstrip("\r\n")
+        indent = len(body) - len(body.lstrip(" "))
+        if body.strip() and indent <= 2:
+            skipping = indent == 2 and body.strip().removesuffix(":").strip("'\"") in LOCK_EXCLUDED_STAGES
+        if not skipping:
+            kept.append(line)
+    return hashlib.sha256("".join(kept).encode("utf-8", errors="surrogateescape")).hexdigest()
+
+
+@data._parser
+def _parse_provenance(file: Path) -> dict:
+    doc = data._read_json(file)
+    if not isinstance(doc, dict):
+        raise data.MalformedResult(file, f"expected a JSON object, found {type(doc).__name__}")
+    none = type(None)
+    kinds_of = {"commit": (str, none), "dirty": (bool, none), "params_digest": (str, none),
+                "dvc_lock_digest": (str, none), "date": (str,)}  # fmt: skip
+    for key, kinds in kinds_of.items():
+        if key not in doc or not isinstance(doc[key], kinds):
+            raise data.MalformedResult(file, f"{key!r} is missing or of the wrong type ({doc.get(key)!r})")
+    return doc
+
+
+@data._parser
+def _parse_params_digest(file: Path) -> str:
+    try:
+        return file_digest(file.read_bytes())
+    except OSError as exc:
+        raise data.MalformedResult(file, f"cannot be read ({exc})") from None
+
+
+@data._parser
+def _parse_lock_digest(file: Path) -> str:
+    try:
+        return lock_digest(file.read_bytes())
+    except OSError as exc:
+        raise data.MalformedResult(file, f"cannot be read ({exc})") from None
+
+
+def load_provenance(root: Path | None = None) -> dict:
+    return data._read(_parse_provenance, (root or data.results_dir()) / FILE, REPRO_REPORT)
+
+
+def project_of(root: Path) -> Path | None:
+    """The project the results folder belongs to: its parent, where that holds a params.yaml; else None."""
+    parent = root.resolve().parent
+    return parent if (parent / "params.yaml").is_file() else None
+
+
+def _current(parse, path: Path) -> str | None:
+    try:
+        return data._read(parse, path, REPRO_REPORT)
+    except data.MissingResult:
+        return None
+
+
+def short(digest: str | None) -> str:
+    return "none" if digest is None else digest[:12]
+
+
+def stale_warnings(provenance: dict, project: Path) -> list[str]:
+    """One message per input that changed since the report stage recorded it."""
+    warnings = []
+    params = _current(_parse_params_digest, project / "params.yaml")
+    if params != provenance["params_digest"]:
+        warnings.append(
+            f"`params.yaml` changed since these results were made (digest {short(provenance['params_digest'])} "
+            f"then, {short(params)} now); run `dvc repro`. A digest comparison: a cheap stand-in for `dvc status`."
+        )
+    lock = _current(_parse_lock_digest, project / "dvc.lock")
+    if lock != provenance["dvc_lock_digest"]:
+        warnings.append(
+            f"`dvc.lock` changed since these results were made (digest {short(provenance['dvc_lock_digest'])} "
+            f"then, {short(lock)} now): a stage ran or was recorded after the report; run `dvc repro` (if the "
+            "report is up to date, `dvc repro --force --single-item report` re-records it). "
+            "A digest comparison: a cheap stand-in for `dvc status`."
+        )
+    return warnings
+
+
+def sidebar(root: Path | None = None) -> None:
+    """The results' provenance in the sidebar, and a warning per input changed since."""
+    root = root or data.results_dir()
+    try:
+        provenance = load_provenance(root)
+    except data.MissingResult:
+        st.sidebar.caption(f"Provenance: {MISSING}; `{REPRO_REPORT}` records it.")
+        return
+    except data.ResultsProblem as exc:
+        st.sidebar.error(exc.message, icon=":material/error:")
+        return
+    commit = provenance["commit"]
+    state = {True: " (with uncommitted changes)", False: "", None: ""}[provenance["dirty"]]
+    st.sidebar.caption(
+        f"Made from commit `{commit[:10] if commit else 'unknown (no git)'}`{state}, "
+        f"`params.yaml` digest `{short(provenance['params_digest'])}`, on {provenance['date']}."
+    )
+    project = project_of(root)
+    if project is None:
+        st.sidebar.caption(
+            f"`{root}` is not inside a project (no `params.yaml` beside it): nothing to compare these results with, "
+            "so staleness is not checked."
+        )
+        return
+    for message in stale_warnings(provenance, project):
+        st.sidebar.warning(message, icon=":material/update:")
