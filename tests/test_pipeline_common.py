@@ -45,6 +45,11 @@ def start_stage_with_two_workers(pids: Path, worker: str, **popen):
     processes, each of which records its pid as a file in `pids`; returns (the stage, its workers' pids) once
     both have started."""
     script = (
+        # SIGINT as a stage started from a shell has it: a disposition or mask the test worker passed on (seen in
+        # the full suite: the stand-in ignored SIGINT and exited 0) is the harness's, not the stage's.
+        "import signal\n"
+        "signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+        "signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})\n"
         "import functools\n"
         "from pipeline.common import map_seeds\n"
         f"from tests.test_pipeline_common import {worker}\n"
