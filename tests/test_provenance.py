@@ -144,8 +144,7 @@ def test_the_dashboard_computes_the_same_digest_of_this_repositorys_lock():
     from app import provenance
 
     lock = REPO / "dvc.lock"
-    if not lock.is_file():
-        pytest.skip("no dvc.lock in this checkout")
+    assert lock.is_file(), f"{lock} is tracked in git: every checkout has it"
     text = lock.read_bytes()
     assert provenance.lock_digest(text) == report.lock_digest(text)
     assert b"\n  report:\n" not in text or report.lock_digest(text) != hashlib.sha256(text).hexdigest()
