@@ -281,6 +281,108 @@ stages:
             x: generation
             y: gravity
 
+  family:
+    # An env's validation and test families of dynamics and each member's references (random, oracle, the
+    # true-reward judge); what every transfer_family@<env>-<method> normalises against.
+    foreach: [gridworld, reacher]
+    do:
+      cmd: python -m pipeline.family ${item}
+      deps:
+        - pipeline/family.py
+        - pipeline/judge.py
+        - pipeline/common.py
+        - evil/contract.py
+        - evil/config.py
+        - evil/params.py
+        - evil/schema.py
+        - evil/io.py
+        - evil/ppo.py
+        - evil/networks.py
+        - evil/demos.py
+        - evil/evaluate.py
+        - evil/oracles.py
+        - evil/families.py
+        - evil/family_judge.py
+        - evil/envs
+      params:
+        - scale
+        - evaluation
+        - envs.${item}
+        - transfer.${item}
+        - families.${item}
+        - profiles.smoke.evaluation
+        - profiles.smoke.transfer.${item}
+        - profiles.smoke.families.${item}
+        - profiles.paper.evaluation
+        - profiles.paper.transfer.${item}
+        - profiles.paper.families.${item}
+      outs:
+        - results/family/${item}/members.json:
+            cache: false
+        - results/family/${item}/summary_rows.json:
+            cache: false
+        - results/family/${item}/paths.npz:
+            cache: false
+      metrics:
+        - results/family/${item}/metrics.json:
+            cache: false
+
+  transfer_family:
+    # Every seed's recovered reward (EvIL, AIRL) or policy (BC) judged on every member of both families.
+    foreach:
+      gridworld-evil: {env: gridworld}
+      gridworld-bc: {env: gridworld}
+      gridworld-airl: {env: gridworld}
+      reacher-evil: {env: reacher}
+      reacher-bc: {env: reacher}
+      reacher-airl: {env: reacher}
+    do:
+      cmd: python -m pipeline.transfer_family ${key}
+      deps:
+        - pipeline/transfer_family.py
+        - pipeline/family.py
+        - pipeline/judge.py
+        - pipeline/common.py
+        - evil/contract.py
+        - evil/config.py
+        - evil/params.py
+        - evil/schema.py
+        - evil/io.py
+        - evil/ppo.py
+        - evil/networks.py
+        - evil/demos.py
+        - evil/evaluate.py
+        - evil/oracles.py
+        - evil/families.py
+        - evil/family_judge.py
+        - evil/envs
+        - evil/rewards.py
+        - evil/transfer.py
+        - data/online/${key}
+        - data/experts/${item.env}
+        - results/family/${item.env}/members.json
+      params:
+        - scale
+        - seeds
+        - evaluation
+        - envs.${item.env}
+        - transfer.${item.env}
+        - families.${item.env}
+        - profiles.smoke.evaluation
+        - profiles.smoke.transfer.${item.env}
+        - profiles.smoke.families.${item.env}
+        - profiles.paper.evaluation
+        - profiles.paper.transfer.${item.env}
+        - profiles.paper.families.${item.env}
+      outs:
+        - results/transfer_family/${key}/summary_rows.json:
+            cache: false
+        - results/transfer_family/${key}/paths.npz:
+            cache: false
+      metrics:
+        - results/transfer_family/${key}/metrics.json:
+            cache: false
+
   report:
     cmd: python -m pipeline.report
     deps:
@@ -316,6 +418,14 @@ stages:
       - results/underspecified/no-obstacle/arena.npz
       - results/gravity/cartpole/summary_rows.json
       - results/gravity/cartpole/recovered.json
+      - results/family/gridworld/summary_rows.json
+      - results/family/reacher/summary_rows.json
+      - results/transfer_family/gridworld-evil/summary_rows.json
+      - results/transfer_family/gridworld-bc/summary_rows.json
+      - results/transfer_family/gridworld-airl/summary_rows.json
+      - results/transfer_family/reacher-evil/summary_rows.json
+      - results/transfer_family/reacher-bc/summary_rows.json
+      - results/transfer_family/reacher-airl/summary_rows.json
     outs:
       - results/summary.json:
           cache: false

@@ -273,6 +273,24 @@ recovery:
       distill: {enabled: false}   # nothing to distil with CartPole's own reward
       ppo: {num_envs: 16, num_steps: 64, num_minibatches: 4, lr: 0.0025, anneal_lr: true}
 
+# --- dynamics families (stages family@<env> and transfer_family@<env>-<method>; evil.families) ----------------
+# Every recovered reward (and BC's policy) judged over a seeded family of dynamics, not one test case. Member i of
+# the validation half comes from seed val_seed + i, of the test half from test_seed + i (disjoint ranges, checked).
+# Choices are made on the validation family only (none is made on it yet: every value here is a prior, set before
+# any family was judged); the test family is reported. The judge is the transfer stage's (transfer.<env>.ppo, its
+# reward rule, evaluation.episodes) at the budget below, 1 agent per member (the transfer stage trains 300 x 3).
+# num_updates, chosen on the VALIDATION family's true-reward judge (PPO on the env's own reward), normalised against
+# each member's oracle: Gridworld 100 (its median 0.96 of the BFS oracle); Reacher 300, because at 100 its median was
+# 0.07 of the oracle (the judge does not learn Reacher in 100 updates: no reward could be judged there).
+families:
+  gridworld: {members: 16, val_seed: 0, test_seed: 1000, num_updates: 100, seeds: 1, density_low: 0.1,
+              density_high: 0.4}
+  reacher: {members: 16, val_seed: 0, test_seed: 1000, num_updates: 300, seeds: 1, torque_low: 0.3, torque_high: 10.0}
+  pointmass: {members: 16, val_seed: 0, test_seed: 1000, num_updates: 100, seeds: 1, obstacle_r_low: 0.2,
+              obstacle_r_high: 0.6, radius_low: 0.1, radius_high: 0.3}
+  cartpole: {members: 16, val_seed: 0, test_seed: 1000, num_updates: 100, seeds: 1, gravity_low: 4.9,
+             gravity_high: 24.5, length_low: 0.25, length_high: 1.0}
+
 # --- scale profiles: partial overlays of the sections above ---------------------------------------------------
 profiles:
   smoke:                    # the whole pipeline in minutes (tests)
@@ -299,6 +317,11 @@ profiles:
       pointmass: {num_updates: 5, seeds: 1}
       reacher: {num_updates: 5, seeds: 1}
       cartpole: {num_updates: 5, seeds: 1}
+    families:
+      gridworld: {members: 2, num_updates: 3}
+      reacher: {members: 2, num_updates: 3}
+      pointmass: {members: 2, num_updates: 3}
+      cartpole: {members: 2, num_updates: 3}
   paper:                    # the paper's scale, for GPUs
     evaluation: {episodes: 1000}
     experts:
@@ -311,6 +334,11 @@ profiles:
       pointmass: {num_updates: 1000, ppo: {num_envs: 256}}
       reacher: {num_updates: 2000, ppo: {num_envs: 256}}
       cartpole: {num_updates: 500, ppo: {num_envs: 256}}
+    families:               # the transfer judge's own budget, 3 agents per member
+      gridworld: {members: 64, num_updates: 3000, seeds: 3}
+      reacher: {members: 64, num_updates: 2000, seeds: 3}
+      pointmass: {members: 64, num_updates: 1000, seeds: 3}
+      cartpole: {members: 64, num_updates: 500, seeds: 3}
     baselines:
       gridworld:
         bc: {epochs: 200}

@@ -292,6 +292,21 @@ def load_summary(root: Path | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
 
 
 @_parser
+def _parse_family(file: Path) -> pd.DataFrame:
+    try:
+        rows = contract.read_family(_read_json(file), file)
+    except contract.ContractError as exc:
+        raise MalformedResult(file, exc.reason) from None
+    return _frame(rows, contract.FAMILY_COLUMNS)
+
+
+def load_family(root: Path | None = None) -> pd.DataFrame:
+    """The dynamics-family rows of ``summary.json`` (``evil.contract.FAMILY_COLUMNS``); empty when the file was
+    written before the family stages existed."""
+    return _read(_parse_family, (root or results_dir()) / "summary.json", REPRO_ALL)
+
+
+@_parser
 def _parse_claims(file: Path) -> list[dict]:
     try:
         claims = contract.read_claims(_read_json(file), file)

@@ -29,6 +29,7 @@ PAGES = [
     st.Page("views/curves.py", title="Training curves", icon=":material/show_chart:"),
     st.Page("views/rewards.py", title="Rewards", icon=":material/grid_on:"),
     st.Page("views/recovery.py", title="Environment recovery", icon=":material/travel_explore:"),
+    st.Page("views/family.py", title="Transfer over families", icon=":material/stacks:"),
     st.Page("views/sweeps.py", title="Sweeps", icon=":material/tune:"),
 ]
 

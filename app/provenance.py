@@ -5,7 +5,7 @@ and whether they look stale: shown in the sidebar of every page.
 hex | null, "dvc_lock_digest": sha256 hex | null, "date": ISO time}``. The staleness check compares the digests recorded
 there with those of the ``params.yaml`` and ``dvc.lock`` beside the results folder (its parent is taken to be the
 project); a cheap stand-in for ``dvc status``, which would need DVC and the repository. The ``dvc.lock`` digest
-must be computed exactly as ``pipeline/report.py`` computes it (``lock_digest`` below; a test checks both agree).
+is ``evil.contract.lock_digest``, the one ``pipeline/report.py`` records.
 """
 
 from __future__ import annotations
@@ -16,34 +16,15 @@ from pathlib import Path
 import streamlit as st
 
 from app import data
+from evil.contract import lock_digest  # the digest the report stage records (one implementation)
 
 FILE = "provenance.json"
 REPRO_REPORT = "dvc repro report"
 MISSING = "no provenance recorded (results made before the report stage wrote it)"
-# The report stage's own dvc.lock entry is written after it runs, so it is left out of the digest.
-LOCK_EXCLUDED_STAGES = ("report",)
 
 
 def file_digest(text: bytes) -> str:
     return hashlib.sha256(text).hexdigest()
-
-
-def lock_digest(text: bytes) -> str:
-    """sha256 of dvc.lock without the report stage's own entry (DVC writes it after the stage has run).
-
-    Cut from the text, not parsed: DVC writes each stage as a block under ``stages:`` that starts at an indent of
-    two spaces, so the block runs from ``  report:`` to the next line indented two spaces or less.
-    ``pipeline/report.py`` computes the same.
-    """
-    kept, skipping = [], False
-    for line in text.decode("utf-8", errors="surrogateescape").splitlines(keepends=True):
-        body = line.rstrip("\r\n")
-        indent = len(body) - len(body.lstrip(" "))
-        if body.strip() and indent <= 2:
-            skipping = indent == 2 and body.strip().removesuffix(":").strip("'\"") in LOCK_EXCLUDED_STAGES
-        if not skipping:
-            kept.append(line)
-    return hashlib.sha256("".join(kept).encode("utf-8", errors="surrogateescape")).hexdigest()
 
 
 @data._parser

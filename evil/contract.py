@@ -1,10 +1,10 @@
 """The results contract: the names and row shapes of what the pipeline writes and the dashboard reads.
 
-`results/summary.json` = {"schema": 1, "rows": [...], "recovery": [...]} (each stage's
+`results/summary.json` = {"schema": 1, "rows": [...], "recovery": [...], "family": [...]} (each stage's
 `results/<stage>/<target>/summary_rows.json` has the same shape) and `results/claims.json` =
 {"schema": 1, "claims": [...]}. A row's columns and their kinds are the tables below: adding a column is one entry
-in `SUMMARY_COLUMNS`, `RECOVERY_COLUMNS` or `CLAIM_COLUMNS`. Extra keys are allowed everywhere (the contract only
-grows); renaming or dropping a column or a name means bumping `SCHEMA`.
+in `SUMMARY_COLUMNS`, `RECOVERY_COLUMNS`, `FAMILY_COLUMNS` or `CLAIM_COLUMNS`. Extra keys are allowed everywhere
+(the contract only grows); renaming or dropping a column or a name means bumping `SCHEMA`.
 
 Writers (`pipeline/`) check a row with `summary_row` / `check_record(..., reading=False)` and write it as they
 built it; readers (`app/`, `pipeline/report.py`) get normalised copies from `read_summary` / `read_claims` (a null
@@ -16,6 +16,7 @@ Pure Python: no JAX, no NumPy, nothing from `pipeline/` or `app/`.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import numbers
@@ -27,10 +28,23 @@ SCHEMA = 1
 
 # train: what demos come from; val: where every hyperparameter choice is made; test: reported only.
 DYNAMICS = ("train", "val", "test")
-STAGES = ("experts", "online", "transfer", "underspecified", "gravity", "offline", "ablate", "shaping")
+STAGES = (
+    "experts",
+    "online",
+    "transfer",
+    "underspecified",
+    "gravity",
+    "family",
+    "transfer_family",
+    "offline",
+    "ablate",
+    "shaping",
+)
 ENVS = ("gridworld", "reacher", "pointmass", "cartpole")
 ONLINE_ENVS = ("gridworld", "reacher")  # the envs of stages online@ and transfer@
-METHODS = ("evil", "bc", "airl", "expert", "random")
+# true_reward: fresh PPO agents trained on the environment's own reward by the same judge (a family's ceiling).
+METHODS = ("evil", "bc", "airl", "expert", "random", "true_reward")
+FAMILIES = ("val", "test")  # a dynamics family's two halves: choices are made on val, test is only reported
 OFFLINE_VARIANTS = ("2a", "2b", "2c", "2d", "2e", "2f")
 HOLDS, FAILS, NOT_RUN = "holds", "does not hold", "not run"
 VERDICTS = (HOLDS, FAILS, NOT_RUN)
@@ -50,6 +64,9 @@ class ContractError(ValueError):
 
     def in_file(self, file: str | Path) -> ContractError:
         return ContractError(self.where, self.problem, file)
+
+    def __reduce__(self):  # picklable with its three fields, so a stage worker's error reaches the stage intact
+        return ContractError, (self.where, self.problem, self.file)
 
 
 # ------------------------------------------------------------------------------------------- column kinds
@@ -145,10 +162,29 @@ RECOVERY_COLUMNS = {
     "abs_error": NUMBER,
     "rel_error": NUMBER,
 }
+# A family row: one method's judgement on one member of a seeded dynamics family (stages family, transfer_family).
+# `param` names the family's dynamics axis (torque_scale, wall_density, gravity, ...) and `value` is the member's;
+# the normalised return is against the member's own `reference_return` (its oracle where the env has one, else the
+# true-reward judge) and `random_return` (a uniform random policy in that member).
+FAMILY_COLUMNS = {
+    "stage": TEXT,
+    "env": TEXT,
+    "method": TEXT,
+    "family": OneOf(FAMILIES),
+    "member": INTEGER,
+    "seed": INTEGER,
+    "param": TEXT,
+    "value": NUMBER,
+    "normalized_return": NUMBER,
+    "return": NUMBER,
+    "reference_return": NUMBER,
+    "random_return": NUMBER,
+}
 CLAIM_COLUMNS = {"id": Shown(), "text": Shown(), "verdict": OneOf(VERDICTS), "evidence": Shown(as_json=True)}
 
 SUMMARY_KEYS = tuple(SUMMARY_COLUMNS)
 RECOVERY_KEYS = tuple(RECOVERY_COLUMNS)
+FAMILY_KEYS = tuple(FAMILY_COLUMNS)
 CLAIM_KEYS = tuple(CLAIM_COLUMNS)
 GROUP_KEYS = ("stage", "env", "method", "variant", "dynamics")  # a summary row's identity, less the seed
 METRIC_KEYS = tuple(k for k in SUMMARY_KEYS if isinstance(SUMMARY_COLUMNS[k], Number))
@@ -174,9 +210,16 @@ def summary_row(**values) -> dict:
 # ------------------------------------------------------------------------------------------------ documents
 
 
-def summary_doc(rows: list[dict], recovery: list[dict] | None = None, **extra) -> dict:
-    """The document a stage (or the report) writes: {"schema", "rows", "recovery", **extra}."""
-    return {"schema": SCHEMA, "rows": rows, "recovery": recovery or [], **extra}
+def family_row(**values) -> dict:
+    """A writer's family row, checked like `summary_row`."""
+    return check_record(values, FAMILY_COLUMNS, "family row", reading=False)
+
+
+def summary_doc(rows: list[dict], recovery: list[dict] | None = None, family: list[dict] | None = None, **extra):
+    """The document a stage (or the report) writes: {"schema", "rows", "recovery", **extra}, and "family" when given
+    (documents of stages without families stay as they were)."""
+    doc = {"schema": SCHEMA, "rows": rows, "recovery": recovery or []}
+    return {**doc, "family": family, **extra} if family is not None else {**doc, **extra}
 
 
 def claims_doc(claims: list[dict]) -> dict:
@@ -209,9 +252,40 @@ def read_summary(doc, file: str | Path, *, reading: bool = True) -> tuple[list[d
     return rows, recovery
 
 
+def read_family(doc, file: str | Path, *, reading: bool = True) -> list[dict]:
+    """The family rows of a summary document, checked; a document written before families existed has none."""
+    try:
+        return _records(_items(doc, "family", required=False), FAMILY_COLUMNS, "family", reading)
+    except ContractError as exc:
+        raise exc.in_file(file) from None
+
+
 def read_claims(doc, file: str | Path, *, reading: bool = True) -> list[dict]:
     """The claims of `claims.json`, checked: id and text as text, evidence as text (other JSON values as JSON)."""
     try:
         return _records(_items(doc, "claims"), CLAIM_COLUMNS, "claims", reading)
     except ContractError as exc:
         raise exc.in_file(file) from None
+
+
+# ------------------------------------------------------------------------------------------------ provenance
+
+# The report stage's own dvc.lock entry is written after it runs, so it is left out of the digest.
+LOCK_EXCLUDED_STAGES = ("report",)
+
+
+def lock_digest(text: bytes) -> str:
+    """sha256 of dvc.lock without the report stage's own entry (DVC writes it after the stage has run): what
+    `results/provenance.json` records (`pipeline/report.py`) and what the dashboard compares it with.
+
+    Cut from the text, not parsed: DVC writes each stage as a block under ``stages:`` that starts at an indent of
+    two spaces, so the block runs from ``  report:`` to the next line indented two spaces or less."""
+    kept, skipping = [], False
+    for line in text.decode("utf-8", errors="surrogateescape").splitlines(keepends=True):
+        body = line.rstrip("\r\n")
+        indent = len(body) - len(body.lstrip(" "))
+        if body.strip() and indent <= 2:
+            skipping = indent == 2 and body.strip().removesuffix(":").strip("'\"") in LOCK_EXCLUDED_STAGES
+        if not skipping:
+            kept.append(line)
+    return hashlib.sha256("".join(kept).encode("utf-8", errors="surrogateescape")).hexdigest()

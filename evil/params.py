@@ -24,7 +24,7 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from evil.config import PROFILES, SCALES, Config
+from evil.config import FAMILY_RANGES, PROFILES, SCALES, Config
 from evil.schema import ConfigError, validate
 
 __all__ = ["PROFILES", "ConfigError", "load_config"]
@@ -149,6 +149,26 @@ def _validate_semantics(cfg, where: str) -> None:
                     f"{where}: key '{section}.{name}.ppo.num_minibatches': expected a divisor of "
                     f"num_envs*num_steps={ppo.num_envs * ppo.num_steps}, got {ppo.num_minibatches}"
                 )
+    for name, pairs in FAMILY_RANGES.items():
+        fam = getattr(cfg.families, name)
+        for low, high in pairs:
+            if not getattr(fam, low) < getattr(fam, high):
+                raise ConfigError(
+                    f"{where}: key 'families.{name}.{high}': expected a value > {low}={getattr(fam, low)}, "
+                    f"got {getattr(fam, high)}"
+                )
+        if fam.val_seed < fam.test_seed + fam.members and fam.test_seed < fam.val_seed + fam.members:
+            raise ConfigError(
+                f"{where}: key 'families.{name}.test_seed': the validation members' seeds [{fam.val_seed}, "
+                f"{fam.val_seed + fam.members}) and the test members' [{fam.test_seed}, "
+                f"{fam.test_seed + fam.members}) overlap; got test_seed={fam.test_seed}"
+            )
+    cells, density = cfg.envs.gridworld.size**2, cfg.families.gridworld.density_high
+    if round(density * cells) > cells - 3:  # agent, goal 1 and goal 2 need free cells
+        raise ConfigError(
+            f"{where}: key 'families.gridworld.density_high': expected at most {(cells - 3) / cells:.2f} (3 of the "
+            f"{cells} cells stay free), got {density}"
+        )
     for name in _names("evil"):
         inner, restarts = getattr(cfg.evil, name).inner, getattr(cfg.evil, name).restarts
         if restarts.window > restarts.select_at:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import csv
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +24,7 @@ class Evidence:
 
     rows: list[dict]
     results: Path
+    family: list[dict] = field(default_factory=list)  # the family rows (stages family, transfer_family)
 
     def metrics(self, stage: str, target: str) -> dict | None:
         try:
@@ -373,6 +374,55 @@ CLAIMS += [
         "transitions) recovers the demonstrations' gravity (recovery.cartpole.gravity), the seeds' mean within 15 %.",
         _gravity_recovered,
     ),
+]
+
+
+FAMILY_METHODS = ("evil", "bc", "airl")
+
+
+def _family_spread(ev: Evidence, env: str, method: str, half: str) -> tuple[float, float, float, int]:
+    """(median, q25, q75, members) over a family half's members of `method`'s normalised return, each member's
+    value the mean over seeds."""
+    per_member: dict[int, list[float]] = {}
+    for r in ev.family:
+        if (r["stage"], r["env"], r["method"], r["family"]) == ("transfer_family", env, method, half):
+            per_member.setdefault(r["member"], []).append(
+                np.nan if r["normalized_return"] is None else r["normalized_return"]
+            )
+    values = np.array([np.nanmean(v) for v in per_member.values()], float)
+    values = values[np.isfinite(values)]
+    if not len(values):
+        return np.nan, np.nan, np.nan, 0
+    q25, med, q75 = np.percentile(values, [25, 50, 75])
+    return float(med), float(q25), float(q75), len(values)
+
+
+def _family_claim(env: str):
+    def judge(ev: Evidence):
+        stats = {m: _family_spread(ev, env, m, "test") for m in FAMILY_METHODS}
+        missing = [m for m in FAMILY_METHODS if stats[m][3] == 0]
+        if missing:
+            return NOT_RUN, f"no test-family results for {missing} on {env}: run `dvc repro transfer_family`"
+        evil, bc, airl = (stats[m][0] for m in FAMILY_METHODS)
+        ok = evil > bc and evil >= airl
+        parts = [f"{m} {med:.3f} [IQR {q25:.3f}, {q75:.3f}] (n={n})" for m, (med, q25, q75, n) in stats.items()]
+        val = {m: _family_spread(ev, env, m, "val")[0] for m in FAMILY_METHODS}
+        return (HOLDS if ok else FAILS), (
+            f"test family, median normalised return over members (each the mean over seeds): {', '.join(parts)}; "
+            f"validation family medians: " + ", ".join(f"{m} {v:.3f}" for m, v in val.items())
+        )
+
+    return judge
+
+
+CLAIMS += [
+    Claim(
+        f"family-{env}",
+        f"{env.capitalize()}: over the test family of dynamics (families.{env}), EvIL's median normalised return is "
+        "above BC's and not below AIRL's (each member normalised against its own reference and random policy).",
+        _family_claim(env),
+    )
+    for env in ("gridworld", "reacher")
 ]
 
 

@@ -1,7 +1,7 @@
 """Stage `report`: merge every stage's summary rows into results/summary.json and judge the claims.
 
 Reads results/<stage>/<target>/summary_rows.json (each stage writes its own) and writes the results contract:
-results/summary.json = {"schema": 1, "rows": [...], "recovery": [...]} and
+results/summary.json = {"schema": 1, "rows": [...], "recovery": [...], "family": [...]} and
 results/claims.json = {"schema": 1, "claims": [{"id", "text", "verdict", "evidence"}]} and
 results/provenance.json = {"commit": git HEAD or null, "dirty": bool (null without git), "params_digest" (null
 without params.yaml), "dvc_lock_digest" (null without dvc.lock), "date"}: what the dashboard says the results came
@@ -18,22 +18,36 @@ from pathlib import Path
 
 import numpy as np
 
-from evil.contract import GROUP_KEYS, METRIC_KEYS, ContractError, claims_doc, read_claims, read_summary, summary_doc
+from evil.contract import (
+    GROUP_KEYS,
+    METRIC_KEYS,
+    ContractError,
+    claims_doc,
+    lock_digest,
+    read_claims,
+    read_family,
+    read_summary,
+    summary_doc,
+)
 from evil.io import FileFormatError, load_json, save_json
 from pipeline.claims import Evidence, judge_all, mean_se
 from pipeline.common import RESULTS
 
 
-def collect(results: Path) -> tuple[list[dict], list[dict]]:
-    rows, recovery = [], []
+def collect(results: Path) -> tuple[list[dict], list[dict], list[dict]]:
+    """(rows, recovery, family) of every stage's summary_rows.json, each checked as written."""
+    rows, recovery, family = [], [], []
     for path in sorted(results.glob("*/*/summary_rows.json")):
         try:
-            part_rows, part_recovery = read_summary(load_json(path), path, reading=False)  # checked, as written
+            doc = load_json(path)
+            part_rows, part_recovery = read_summary(doc, path, reading=False)
+            part_family = read_family(doc, path, reading=False)
         except ContractError as exc:
             raise FileFormatError(str(exc)) from None
         rows.extend(part_rows)
         recovery.extend(part_recovery)
-    return rows, recovery
+        family.extend(part_family)
+    return rows, recovery, family
 
 
 def aggregate(rows: list[dict]) -> list[dict]:
@@ -55,8 +69,6 @@ def aggregate(rows: list[dict]) -> list[dict]:
 GIT_TIMEOUT_S = 10
 # Changes under these do not make the code that made the results differ from the commit: outputs and the lock.
 NOT_SOURCE = ("dvc.lock", "results/", "data/")
-# The report stage's own dvc.lock entry is written after it runs: left out of the digest (as app/provenance.py).
-LOCK_EXCLUDED_STAGES = ("report",)
 
 
 def _git(repo: Path, *args: str) -> str | None:
@@ -91,24 +103,6 @@ def dirty(repo: Path) -> bool | None:
     return any(not (p == ignored[0] or p.startswith(ignored[1:])) for p in paths if p)
 
 
-def lock_digest(text: bytes) -> str:
-    """sha256 of dvc.lock without the report stage's own entry (DVC writes it after the stage has run).
-
-    Cut from the text, not parsed: DVC writes each stage as a block under ``stages:`` that starts at an indent of
-    two spaces, so the block runs from ``  report:`` to the next line indented two spaces or less.
-    ``app/provenance.py`` computes the same.
-    """
-    kept, skipping = [], False
-    for line in text.decode("utf-8", errors="surrogateescape").splitlines(keepends=True):
-        body = line.rstrip("\r\n")
-        indent = len(body) - len(body.lstrip(" "))
-        if body.strip() and indent <= 2:
-            skipping = indent == 2 and body.strip().removesuffix(":").strip("'\"") in LOCK_EXCLUDED_STAGES
-        if not skipping:
-            kept.append(line)
-    return hashlib.sha256("".join(kept).encode("utf-8", errors="surrogateescape")).hexdigest()
-
-
 def provenance(repo: Path) -> dict:
     """Which commit and inputs of ``repo`` the results come from, and when."""
     head = _git(repo, "rev-parse", "HEAD")
@@ -124,11 +118,12 @@ def provenance(repo: Path) -> dict:
 
 
 def run(results: Path = RESULTS) -> dict:
-    rows, recovery = collect(results)
+    rows, recovery, family = collect(results)
     # The project is the results folder's parent (where params.yaml lies); the dashboard looks there too.
     made_from = provenance(results.resolve().parent)
-    summary = summary_doc(rows, recovery, aggregates=aggregate(rows))
-    claims = judge_all(Evidence(rows, results))
+    # "family" only once a family stage has run: a summary without families stays as it was.
+    summary = summary_doc(rows, recovery, family or None, aggregates=aggregate(rows))
+    claims = judge_all(Evidence(rows, results, family))
     read_claims(claims_doc(claims), results / "claims.json", reading=False)  # a judge's verdict is one of VERDICTS
     # Both files once both exist: a failing claim judge leaves the old pair, never a new summary beside old claims.
     save_json(results / "summary.json", summary)

@@ -27,6 +27,7 @@ HEAVIEST_FIRST = (
     "tests/app/test_app_sweeps.py",
     "tests/test_es.py",
     "tests/test_transfer.py",
+    "tests/test_families.py",
     "tests/test_ppo.py",
     "tests/test_airl.py",
     "tests/test_gravity.py",

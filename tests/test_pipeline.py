@@ -25,7 +25,7 @@ import pytest
 
 from evil.params import load_config
 
-# pytest-timeout counts the module fixture (six stages) against the first test that uses it.
+# pytest-timeout counts the module fixture (eight stages) against the first test that uses it.
 pytestmark = pytest.mark.timeout(1800)
 
 REPO = Path(__file__).resolve().parent.parent
@@ -65,7 +65,14 @@ def smoke_repo(tmp_path_factory) -> Path:
     return repo
 
 
-REPRODUCED = ["experts", "online@gridworld-evil", "online@gridworld-bc", "transfer@gridworld-bc"]
+REPRODUCED = [
+    "experts",
+    "online@gridworld-evil",
+    "online@gridworld-bc",
+    "transfer@gridworld-bc",
+    "family@gridworld",
+    "transfer_family@gridworld-bc",
+]
 
 
 def test_smoke_pipeline_writes_the_results_contract(smoke_repo):
@@ -93,6 +100,13 @@ def test_smoke_pipeline_writes_the_results_contract(smoke_repo):
         ("gridworld", "bc", "val"),
         ("gridworld", "bc", "test"),
     }
+    # The family stages: every member of both halves judged for BC and the true-reward judge, against references.
+    family = summary["family"]
+    members = load_config(smoke_repo / "params.yaml").families.gridworld.members
+    for method in ("true_reward", "bc"):
+        judged = {(r["family"], r["member"]) for r in family if r["method"] == method and r["env"] == "gridworld"}
+        assert judged == {(f, m) for f in ("val", "test") for m in range(members)}, method
+    assert all(r["reference_return"] == 2.0 and r["param"] == "wall_density" for r in family)  # the BFS oracle
     # The judge rescaled EvIL's reward by its one rule, and recorded the factor.
     judged = json.loads((smoke_repo / "results/online/gridworld-evil/metrics.json").read_text())["seed0"]
     assert judged["judge_reward_rule"] == "true_mean_abs" and judged["judge_reward_factor"] > 0
@@ -141,6 +155,13 @@ def test_one_knob_reruns_only_the_stages_that_read_it(smoke_repo):
         set_param(smoke_repo, gridworld_evil, gridworld_evil + " 0.077 #")
         changed = set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout))
         assert changed == {"experts@cartpole", *bc, "online@gridworld-evil"}, changed
+        # A family knob reruns that env's family and its judges, nothing upstream.
+        set_param(
+            smoke_repo, "      gridworld: {members: 2, num_updates: 3}", "      gridworld: {members: 2, num_updates: 4}"
+        )
+        changed = set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout))
+        family = {"family@gridworld", "transfer_family@gridworld-bc"}
+        assert changed == {"experts@cartpole", *bc, "online@gridworld-evil", *family}, changed
     finally:
         params.write_text(original)
     assert json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout) == {}

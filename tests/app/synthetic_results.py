@@ -480,4 +480,9 @@ def write_synthetic_results(root: Path, seed: int = 0, with_val: bool = True, wi
     if with_recovery:
         write_recovery_results(root, seed)
     (root / "provenance.json").write_text(json.dumps(PROVENANCE, indent=1))
+    # The dynamics families too (every page, the families one included, renders from one complete results folder);
+    # without their claims, so the Overview's verdict counts stay those of the claims above.
+    from synthetic_family import write_family_results  # it imports this module: imported here
+
+    write_family_results(root, seed, with_claims=False)
     return root
