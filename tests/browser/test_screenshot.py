@@ -247,6 +247,8 @@ def test_dashboard_renders_in_chromium(tmp_path):
         sweep_lines = page.evaluate(SWEEP_JS)
         recovery = page.load(f"{url}/recovery")
         (tmp_path / "recovery.png").write_bytes(page.screenshot())
+        family = page.load(f"{url}/family")
+        (tmp_path / "family.png").write_bytes(page.screenshot())
         sidebar = page.evaluate("document.querySelector('[data-testid=\"stSidebar\"]').innerText")
         page.evaluate("1")  # read the last network events
         requests = list(page.requests)
@@ -256,7 +258,8 @@ def test_dashboard_renders_in_chromium(tmp_path):
     (tmp_path / "sweeps.png").write_bytes(sweeps_shot)
     outside = [u for u in requests if not _is_local(u)]
     assert requests and not outside, f"the page fetched from outside localhost: {outside}"
-    pages = (("Experts & demos", experts), ("Overview", overview), ("Sweeps", sweeps), ("Recovery", recovery))
+    pages = (("Experts & demos", experts), ("Overview", overview), ("Sweeps", sweeps), ("Recovery", recovery),
+             ("Families", family))  # fmt: skip
     for name, state in pages:
         assert not state["exceptions"] and not state["errors"], (name, state)
     # Overview: the recovered parameters and the long table (data frames), the two comparison matrices and the
@@ -289,6 +292,9 @@ def test_dashboard_renders_in_chromium(tmp_path):
     # The sidebar names the commit the synthetic provenance.json records (every page has it).
     assert recovery["plots"] == 4 == recovery["drawn"] and recovery["tables"] == 8, recovery
     assert "Made from commit 0123456789" in sidebar, sidebar
+    # Transfer over families, first tab (Gridworld): the box over members, the curve against wall density and the
+    # 4 worst members beside the true-reward judge's paths (8 layouts), all drawn; the median/IQR table per tab.
+    assert family["plots"] == 10 == family["drawn"] and family["tables"] == 2, family
     # The first tab shows three gridworld demos (train, validation, test layouts) and one training curve.
     assert experts["tables"] == 1 and experts["plots"] == 4 == experts["drawn"], experts
 
