@@ -42,17 +42,11 @@ def _parse_provenance(file: Path) -> dict:
 
 
 @data._parser
-def _parse_params_digest(file: Path) -> str:
+def _parse_digest(file: Path, kind: str) -> str:
+    """The digest the report stage records of ``file``: ``kind`` "params" (params.yaml) or "lock" (dvc.lock)."""
+    digest = file_digest if kind == "params" else lock_digest
     try:
-        return file_digest(file.read_bytes())
-    except OSError as exc:
-        raise data.MalformedResult(file, f"cannot be read ({exc})") from None
-
-
-@data._parser
-def _parse_lock_digest(file: Path) -> str:
-    try:
-        return lock_digest(file.read_bytes())
+        return digest(file.read_bytes())
     except OSError as exc:
         raise data.MalformedResult(file, f"cannot be read ({exc})") from None
 
@@ -67,9 +61,9 @@ def project_of(root: Path) -> Path | None:
     return parent if (parent / "params.yaml").is_file() else None
 
 
-def _current(parse, path: Path) -> str | None:
+def _current(parse, path: Path, *args) -> str | None:
     try:
-        return data._read(parse, path, REPRO_REPORT)
+        return data._read(parse, path, REPRO_REPORT, *args)
     except data.MissingResult:
         return None
 
@@ -81,13 +75,13 @@ def short(digest: str | None) -> str:
 def stale_warnings(provenance: dict, project: Path) -> list[str]:
     """One message per input that changed since the report stage recorded it."""
     warnings = []
-    params = _current(_parse_params_digest, project / "params.yaml")
+    params = _current(_parse_digest, project / "params.yaml", "params")
     if params != provenance["params_digest"]:
         warnings.append(
             f"`params.yaml` changed since these results were made (digest {short(provenance['params_digest'])} "
             f"then, {short(params)} now); run `dvc repro`. A digest comparison: a cheap stand-in for `dvc status`."
         )
-    lock = _current(_parse_lock_digest, project / "dvc.lock")
+    lock = _current(_parse_digest, project / "dvc.lock", "lock")
     if lock != provenance["dvc_lock_digest"]:
         warnings.append(
             f"`dvc.lock` changed since these results were made (digest {short(provenance['dvc_lock_digest'])} "
