@@ -95,6 +95,7 @@ stages:
         - ${item.budget}
         - evil/distill.py
         - evil/fitness.py
+        - evil/strategies.py
         - data/experts/${item.env}
         - results/experts/${item.env}/metrics.json
       params:
@@ -185,6 +186,7 @@ stages:
         - pipeline/judge.py
         - evil/recovery.py
         - evil/es.py
+        - evil/strategies.py
         - evil/runner.py
         - evil/ppo.py
         - evil/rewards.py
@@ -242,6 +244,7 @@ stages:
         - evil/recovery_gravity.py
         - evil/recovery.py
         - evil/es.py
+        - evil/strategies.py
         - evil/runner.py
         - evil/fitness.py
         - evil/fitness_health.py

@@ -128,6 +128,9 @@ EVIL_DIAGNOSTICS = (
     "fitness_max",
     "l1_after",
     "nonfinite_members",
+    "heldout_cross_entropy",
+    "true_heldout_ce",
+    "null_heldout_ce",
 )
 
 

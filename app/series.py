@@ -13,11 +13,15 @@ CE_MEANING = {
     "bc": "validation loss: cross-entropy on held-out demos",
     "airl": "cross-entropy on the demos",
 }
+# Where a method also records its curve's agent on the held-out demos (a `heldout_cross_entropy` column).
+HELDOUT_MEANING = {"evil": "the same agent's cross-entropy on held-out demos"}
 CE_UNITS = (
     "Cross-entropy in nats per action, lower is better; discrete actions: ≥ 0 (a uniform policy scores log |A|); "
     "continuous actions: a Gaussian negative log-likelihood (a density), which can be negative. "
-    "EvIL's curve is its search signal on the training demonstrations, BC's a held-out validation loss: they are "
-    "different quantities, so each has its own chart; the judged cross-entropy of every method is on the Overview."
+    "EvIL's solid curve is its search signal on the training demonstrations, its dashed one the same k-step agent "
+    "on the held-out demonstrations; BC's is a held-out validation loss of a policy fitted to the actions directly: "
+    "different agents, so each has its own chart; the judged cross-entropy of every method (a fresh agent trained "
+    "to the judge's length) is on the Overview."
 )
 
 

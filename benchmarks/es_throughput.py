@@ -36,11 +36,12 @@ Sections (``--only`` takes any of them, repeated or comma-separated; default all
   of peak RSS against population (memory per member).
 * ``profile``: where one cpu-scale ``online@gridworld-evil`` seed's time goes, from the library with params.yaml
   (cpu scale, ``evil.params.load_config``): the seed's generation schedule (every ES start to ``restarts.select_at``,
-  then the kept one to ``generations``) and its k per generation; per-generation time of three compiled programs
+  then the kept one to ``generations``) and its k per generation; per-generation time of four compiled programs
   at the schedule's smallest and largest k (linear in k between): A = no diagnostics, no distillation (the
   population's vmapped training, fitness and ES ask/tell), B = A + diagnostics (the mean, true and null agents),
-  C = the pipeline's own (B + distillation); the host runner (``evil.runner.train_evil``, checkpoints in a temporary
-  directory) on a one-generation run, first call (compiling the chunk program) and steady, minus its two chunk calls
+  C = B + distillation, D = the pipeline's own (C + every agent's cross-entropy on the held-out demos); the host
+  runner (``evil.runner.train_evil``, checkpoints in a temporary directory) on a one-generation run, first call
+  (compiling the chunk program) and steady, minus its two chunk calls
   (``Evil.run_chunk``) timed alone; the judge (``evil.transfer.train_on_reward`` with ``transfer.gridworld``, then
   ``evaluate_agents`` over ``evaluation.episodes``), first call and steady. Demonstrations: the experts stage's
   ``data/experts/gridworld/train_demos`` (and ``train_heldout``) if present, else a stand-in of the same size from
@@ -659,7 +660,7 @@ def bench_profile(params: Path, overrides: list[str], repeats: int, warmup: int)
     demos, heldout, source = gridworld_demos(cfg, spec)
     gens_run, chunks = seed_schedule(ecfg)
     no_distill = dataclasses.replace(ecfg, distill=dataclasses.replace(ecfg.distill, enabled=False))
-    pipeline_evil = make_evil(ecfg, spec, demos, spec.train_params)  # what pipeline.methods builds
+    pipeline_evil = make_evil(ecfg, spec, demos, spec.train_params, heldout=heldout)  # what pipeline.methods builds
     ks = [int(pipeline_evil.inner_updates_at(g)) for g in gens_run]
     k_lo, k_hi = min(ks), max(ks)
     g_at = {k: next(g for g, kg in zip(gens_run, ks, strict=True) if kg == k) for k in (k_lo, k_hi)}
@@ -668,11 +669,13 @@ def bench_profile(params: Path, overrides: list[str], repeats: int, warmup: int)
     t_init_first, _ = _sync_time(pipeline_evil.init, jax.random.PRNGKey(5))
     t_init = _median(_sync_time(pipeline_evil.init, jax.random.PRNGKey(5))[0] for _ in range(repeats))
 
-    # 1. Per-generation cost of A (population), B (+ diagnostics), C (+ distillation: the pipeline's program).
+    # 1. Per-generation cost of A (population), B (+ diagnostics), C (+ distillation), D (+ held-out CE: the
+    # pipeline's program).
     variants = {
         "A": make_evil(no_distill, spec, demos, spec.train_params, diagnostics=False),
         "B": make_evil(no_distill, spec, demos, spec.train_params, diagnostics=True),
-        "C": pipeline_evil,
+        "C": make_evil(ecfg, spec, demos, spec.train_params),
+        "D": pipeline_evil,
     }
     progs = {name: Generations(ev) for name, ev in variants.items()}
     per_k = {}
@@ -681,15 +684,17 @@ def bench_profile(params: Path, overrides: list[str], repeats: int, warmup: int)
             for _ in range(warmup):
                 p.run(generation=g_at[k])
         t = {name: [] for name in progs}
-        for _ in range(repeats):  # A, B, C back to back in every repeat
+        for _ in range(repeats):  # A, B, C, D back to back in every repeat
             for name, p in progs.items():
                 t[name].append(p.run(generation=g_at[k]))
         per_k[k] = dict(
             A=_median(t["A"]),
             B=_median(t["B"]),
             C=_median(t["C"]),
+            D=_median(t["D"]),
             diag=_median(b - a for a, b in zip(t["A"], t["B"], strict=True)),
             distill=_median(c - b for b, c in zip(t["B"], t["C"], strict=True)),
+            heldout=_median(d - c for c, d in zip(t["C"], t["D"], strict=True)),
             times_s=t,
         )
 
@@ -733,7 +738,7 @@ def bench_profile(params: Path, overrides: list[str], repeats: int, warmup: int)
     host_per_call = _median(te - starts * c for te, c in zip(t_te, t_chunk, strict=True))
     host_per_chunk = host_per_call / starts  # one chunk per start in the one-generation run
     chunk_live1 = _median(t_chunk)
-    gen_c_lo = per_k[k_lo]["C"]
+    gen_c_lo = per_k[k_lo]["D"]
 
     # 3. The judge: fresh PPO agents on the reward (transfer.gridworld), then their evaluation.
     jppo = tcfg.ppo
@@ -758,6 +763,7 @@ def bench_profile(params: Path, overrides: list[str], repeats: int, warmup: int)
         ("population: vmapped PPO + fitness + ES ask/tell (A)", over_seed("A"), "A(k) summed over the schedule"),
         ("diagnostic agents: mean, true, null (B - A)", over_seed("diag"), "B(k) - A(k), median per repeat, summed"),
         ("distillation (C - B)", over_seed("distill"), "C(k) - B(k), median per repeat, summed"),
+        ("held-out cross-entropy of the diagnostics (D - C)", over_seed("heldout"), "D(k) - C(k), median, summed"),
         ("compilation (cold, once per process)", sum(compile_parts.values()), "first call - steady, see below"),
         ("host work between chunks", host_per_chunk * chunks, f"{host_per_chunk:.3f} s/chunk x {chunks} chunks"),
         ("judge: fresh PPO agents (training)", _median(t_judge), f"{tcfg.seeds} seeds x {tcfg.num_updates} updates"),
@@ -813,7 +819,9 @@ def print_profile(r: dict) -> None:
     _note(f"demos: {r['demo_source']}")
     _note(
         "per-generation time measured at k = "
-        + ", ".join(f"{k} (A {v['A']:.3f}, B {v['B']:.3f}, C {v['C']:.3f} s)" for k, v in r["per_k"].items())
+        + ", ".join(
+            f"{k} (A {v['A']:.3f}, B {v['B']:.3f}, C {v['C']:.3f}, D {v['D']:.3f} s)" for k, v in r["per_k"].items()
+        )
         + "; linear in k between"
     )
     _table(
@@ -834,7 +842,7 @@ def print_profile(r: dict) -> None:
         f"{r['chunk_vs_generation_s']:+.3f} s (the chunk program's own overhead; not in the total)"
     )
     _note(
-        "not part of a pipeline seed: the three generation programs' AOT compiles "
+        "not part of a pipeline seed: the four generation programs' AOT compiles "
         + ", ".join(f"{n} {s:.1f} s" for n, s in r["compile_generation_programs_s"].items())
     )
     if r["recorded_train_evil_wall_s"]:

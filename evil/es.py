@@ -27,7 +27,9 @@ mean before / after distillation), `distill_mse`, `inner_updates` (cumulative ro
 steps: each inner loop's k PPO updates + `critic_warmup` warm-up updates), `env_steps` (cumulative, float32; exact
 int64 from `train_evil`); with diagnostics `mean_fitness`, `mean_true_return`, `true_fitness`, `true_reward_return`,
 `null_fitness` (the fitnesses use the members' fitness function, with the mean's genome, its reward zeroed for the
-null); with warm starts `warm_started`. True returns are the last finished-episode average PPO saw.
+null); with diagnostics and `heldout` demos also `mean_heldout_ce`, `true_heldout_ce`, `null_heldout_ce` (the same
+three agents' cross-entropy on held-out demos of the same dynamics; nothing selects on them); with warm starts
+`warm_started`. True returns are the last finished-episode average PPO saw.
 """
 
 from __future__ import annotations
@@ -39,21 +41,20 @@ from typing import Any
 import flax
 import jax
 import jax.numpy as jnp
-import optax
-from evosax.algorithms import CMA_ES, SNES, Open_ES, Sep_CMA_ES, xNES
 from jax.flatten_util import ravel_pytree
 
 from evil import sharding
 from evil.baselines.bc import make_bc
-from evil.config import STRATEGIES, EvilConfig
+from evil.config import EvilConfig
 from evil.demos import Demonstrations
 from evil.distill import demo_features, distill
 from evil.envs import EnvSpec
-from evil.fitness import FitnessFn, l1_norm, select_fitness
+from evil.fitness import FitnessFn, bc_cross_entropy, l1_norm, select_fitness
 from evil.fitness_health import count_nonfinite, finite_fitness
 from evil.obs_stats import masked_stats
 from evil.ppo import Agent, init_agent, make_policy, make_train
 from evil.rewards import LearnedReward
+from evil.strategies import make_strategy
 
 
 @flax.struct.dataclass
@@ -68,27 +69,6 @@ def identity_env_params(genome, base_env_params):  # the default hook: the genom
     return base_env_params
 
 
-def make_strategy(name: str, population: int, solution, sigma: float, lr: float):
-    """evosax strategy by name and its params: std starts (Open-ES: stays) at `sigma`; Adam(lr) where it takes one."""
-    if name == "open_es":
-        es = Open_ES(
-            population,
-            solution=solution,
-            use_antithetic_sampling=True,
-            optimizer=optax.adam(lr),
-            std_schedule=optax.constant_schedule(sigma),
-        )
-        return es, es.default_params
-    if name in ("snes", "xnes"):
-        es = (SNES if name == "snes" else xNES)(population, solution=solution, optimizer=optax.adam(lr))
-    elif name in ("cma_es", "sep_cma_es"):
-        # CMA-ES moves its mean by recombination (no optimiser); `lr` does not apply.
-        es = (CMA_ES if name == "cma_es" else Sep_CMA_ES)(population, solution=solution)
-    else:
-        raise ValueError(f"unknown ES strategy {name!r}; valid names: {list(STRATEGIES)}")
-    return es, es.default_params.replace(std_init=jnp.asarray(sigma, jnp.float32))
-
-
 def flatten_genome(genome) -> jax.Array:
     """A genome as the flat vector the ES state holds (evosax flattens with this same `ravel_pytree`)."""
     return ravel_pytree(genome)[0]
@@ -98,6 +78,16 @@ def _strong(tree):
     """Drop weak types. evosax makes some leaves weak (`jnp.inf` fills, Open-ES's std from its schedule) and others
     strong after a tell; a state whose types change from call to call would compile a second program."""
     return jax.tree.map(lambda x: jnp.asarray(x, dtype=jnp.asarray(x).dtype), tree)
+
+
+def _check_matches(what: str, demos: Demonstrations, spec: EnvSpec) -> None:
+    """A ValueError unless `demos` have `spec`'s kind of actions and observation size."""
+    kind = lambda discrete: "discrete" if discrete else "continuous"
+    env = f"env {spec.name!r}"
+    if demos.discrete != spec.discrete:
+        raise ValueError(f"{what} have {kind(demos.discrete)} actions, {env} has {kind(spec.discrete)} ones")
+    if demos.obs.shape[-1] != spec.obs_dim:
+        raise ValueError(f"{what} have observations of size {demos.obs.shape[-1]}, {env} has {spec.obs_dim}")
 
 
 def _last_finite(values: jax.Array, num_inner: jax.Array) -> jax.Array:
@@ -128,16 +118,11 @@ class Evil:
         init_genome: Callable[[jax.Array], dict] | None = None,
         genome_to_env_params: Callable[[dict, Any], Any] = identity_env_params,
         diagnostics: bool = True,
+        heldout: Demonstrations | None = None,
     ):
-        kind = lambda discrete: "discrete" if discrete else "continuous"
-        if demos.discrete != spec.discrete:
-            raise ValueError(
-                f"demonstrations have {kind(demos.discrete)} actions, env {spec.name!r} has {kind(spec.discrete)} ones"
-            )
-        if demos.obs.shape[-1] != spec.obs_dim:
-            raise ValueError(
-                f"demonstrations have observations of size {demos.obs.shape[-1]}, env {spec.name!r} has {spec.obs_dim}"
-            )
+        _check_matches("demonstrations", demos, spec)
+        if heldout is not None:
+            _check_matches("held-out demonstrations", heldout, spec)
         if cfg.population % 2:
             raise ValueError(f"population must be even (antithetic pairs), got {cfg.population}")
         if cfg.obs_stats == "demos" and not cfg.ppo.normalize_obs:
@@ -165,6 +150,8 @@ class Evil:
         self._data = {k: jnp.asarray(getattr(demos, k)) for k in ("obs", "actions", "next_obs", "mask")}
         self._data.update(features=features, feature_weights=weights)
         self._data["env_params"] = spec.train_params if env_params is None else env_params
+        if heldout is not None:  # held-out (s, a) of the same dynamics: the diagnostics' cross-entropy off the fit
+            self._data["heldout"] = {k: jnp.asarray(getattr(heldout, k)) for k in ("obs", "actions", "mask")}
         self.traces = {"generation": 0, "run_chunk": 0}
         self._generation_jit = jax.jit(self._generation_traced)
         self._run_chunk_jit = jax.jit(self._run_chunk_traced, static_argnums=2)
@@ -231,10 +218,13 @@ class Evil:
         else:
             ts, m = self._train_or_true(train_key, (genome["reward"], use_true), env_params, num_inner, pi0)
         fit = self.fitness_fn(self.policy, ts.agent, data, genome)
-        return fit, _last_finite(m["true_return"], num_inner)
+        held = data.get("heldout")
+        held_ce = jnp.asarray(jnp.nan) if held is None else bc_cross_entropy(self.policy, ts.agent, held, genome)
+        return fit, _last_finite(m["true_return"], num_inner), held_ce
 
     def evaluate_population(self, state: EvilState, population, train_key, num_inner, data=None):
-        """Fitness and true return of every member, all trained from `train_key` and `state.pi0`. Pure."""
+        """(fitness, true return, held-out cross-entropy) of every member, all trained from `train_key` and
+        `state.pi0`; the last is NaN unless EvIL was built with `heldout` demos. Pure."""
         data = self._data if data is None else data
         # vmapped over the members; on several devices split evenly among them (one device: a plain vmap).
         return sharding.map_population(self._member, population, train_key, num_inner, state.pi0, data)
@@ -280,7 +270,7 @@ class Evil:
             extra, use_true = self._diagnostics(mean)
             batch = jax.tree.map(lambda p, e: jnp.concatenate([p, e]), population, extra)
             batch = (batch, jnp.concatenate([jnp.zeros(pop_size, bool), use_true]))
-        fit_all, ret_all = self.evaluate_population(state, batch, k_train, num_inner, data)
+        fit_all, ret_all, held_all = self.evaluate_population(state, batch, k_train, num_inner, data)
         fitness = fit_all[:pop_size]  # as trained (NaN where PPO diverged); the ES ranks a non-finite one last
         es_state, _ = self.strategy.tell(k_tell, population, finite_fitness(fitness), es_state, self.es_params)
         new_mean, dstats = self._distill_mean(self.strategy.get_mean(es_state), data)
@@ -294,6 +284,9 @@ class Evil:
             fit, ret = fit_all[pop_size:], ret_all[pop_size:]
             row.update(mean_fitness=fit[0], mean_true_return=ret[0], true_fitness=fit[1], true_reward_return=ret[1])
             row.update(null_fitness=fit[2])
+            if "heldout" in data:  # the same three agents' cross-entropy on held-out demos (no selection on it)
+                held = held_all[pop_size:]
+                row.update(mean_heldout_ce=held[0], true_heldout_ce=held[1], null_heldout_ce=held[2])
             updates = updates + 3 * cost
 
         pi0 = state.pi0
@@ -345,6 +338,6 @@ def make_evil(cfg: EvilConfig, spec: EnvSpec, demos: Demonstrations, env_params=
     """Build EvIL for `spec` (trained on `env_params`, default `spec.train_params`) from `demos`.
 
     `options` are `Evil`'s keywords: `fitness_fn` (default `select_fitness(cfg.fitness, cfg.l1_lambda)`: `fitness`,
-    + `l1_lambda`·‖θ‖₁ when that is > 0), `init_genome`, `genome_to_env_params`, `diagnostics`.
+    + `l1_lambda`·‖θ‖₁ when that is > 0), `init_genome`, `genome_to_env_params`, `diagnostics`, `heldout`.
     """
     return Evil(cfg, spec, demos, env_params, **options)

@@ -142,7 +142,7 @@ def population_fitness(evil: Evil, gravities, low: float, high: float, key, num_
     g = jnp.asarray(gravities, jnp.float32)
     pop = jax.tree.map(lambda x: jnp.broadcast_to(x, g.shape + x.shape), mean)
     pop = {**pop, "env": {PARAM: from_bounded(g, low, high).astype(jnp.float32)}}
-    fit, _ = jax.jit(evil.evaluate_population)(state, pop, key, jnp.int32(num_inner))
+    fit = jax.jit(evil.evaluate_population)(state, pop, key, jnp.int32(num_inner))[0]
     return np.asarray(fit)
 
 

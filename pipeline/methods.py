@@ -77,6 +77,8 @@ EVIL_DIAGNOSTICS = (
     "fitness_std",
     "true_fitness",
     "null_fitness",
+    "true_heldout_ce",
+    "null_heldout_ce",
     "mean_true_return",
     "true_reward_return",
     "k",
@@ -92,7 +94,8 @@ def _evil_for(env: str, cfg: Config):
     if key not in _BUILT:
         spec = make_env_from_config(cfg.envs, env)
         demos = demos_of(spec, "train", "demos")
-        _BUILT[key] = (spec, demos, make_evil(ecfg, spec, demos, spec.train_params))
+        heldout = demos_of(spec, "train", "heldout")  # the judge's held-out set: the diagnostics' CE off the fit
+        _BUILT[key] = (spec, demos, make_evil(ecfg, spec, demos, spec.train_params, heldout=heldout))
     return _BUILT[key]
 
 
@@ -144,6 +147,7 @@ def evil_seed(env: str, cfg: Config, seed: int, root: Path = Path()) -> SeedResu
         "seed": np.full(len(g), seed),
         "step": g,  # the generation
         "cross_entropy": hist["mean_fitness"],  # of the ES mean's inner-loop agent on the demos
+        "heldout_cross_entropy": hist["mean_heldout_ce"],  # the same agent's on the judge's held-out demos
         "true_return": hist["mean_true_return"],
         "env_steps": hist["env_steps"],
         **{k: hist[k] for k in EVIL_DIAGNOSTICS if k in hist},

@@ -16,16 +16,17 @@ from flax import struct
 from gymnax.environments import environment, spaces
 
 from evil.baselines.bc import BCConfig
-from evil.config import DistillConfig, EvilConfig, InnerLoopConfig, RestartConfig, RewardNetConfig
+from evil.config import STRATEGIES, DistillConfig, EvilConfig, InnerLoopConfig, RestartConfig, RewardNetConfig
 from evil.demos import rollout
 from evil.envs import EnvSpec
-from evil.es import STRATEGIES, flatten_genome, make_evil, make_strategy
+from evil.es import flatten_genome, make_evil
 from evil.evaluate import demos_cross_entropy
 from evil.fitness import cross_entropy_fixed_std
 from evil.fitness_health import FLAT_GENERATIONS, FitnessHealthError
 from evil.ppo import PPOConfig, make_train
 from evil.rewards import make_learned_reward
 from evil.runner import selection_scores, start_plan, train_evil
+from evil.strategies import make_strategy
 
 CONTEXTS, ACTIONS = 3, 3
 
@@ -204,6 +205,33 @@ def test_reference_agents_ride_in_the_population_call_and_are_their_own_training
     np.testing.assert_allclose(float(row["true_fitness"]), fitness(true_agent, mean), rtol=1e-5)
     np.testing.assert_allclose(float(row["null_fitness"]), fitness(null_agent, null), rtol=1e-5)
     assert abs(float(row["true_fitness"]) - float(row["null_fitness"])) > 1e-3  # two different agents
+
+
+def test_heldout_cross_entropy_is_the_reference_agents_on_other_demos_and_changes_nothing_else(bandit):
+    """With `heldout` demos the three reference agents are also scored on them. Scored on the training demos
+    themselves it must equal their fitness (CE, no L1); on a fresh set it differs; every other number of the
+    generation is bit-identical to a run without it; a held-out set of another env is refused."""
+    spec, demos = bandit
+    fresh = jax.jit(
+        lambda k: rollout(spec.env, spec.train_params, lambda key, o, s: expert_action(s.context), k, 32, horizon=1)
+    )(jax.random.PRNGKey(9))
+    c = cfg(inner=InnerLoopConfig(start=2, every=1, max=3))
+    rows = {}
+    for name, held in (("none", None), ("same", demos), ("fresh", fresh)):
+        evil = make_evil(c, spec, demos, heldout=held)
+        state, key = evil.init(jax.random.PRNGKey(1)), jax.random.PRNGKey(2)
+        state, row = evil.run_chunk(state, key, 2)
+        rows[name] = jax.device_get(row)
+    assert not any("heldout" in k for k in rows["none"])
+    for k, v in rows["none"].items():
+        np.testing.assert_array_equal(rows["fresh"][k], v, err_msg=k)
+    for agent in ("mean", "true", "null"):
+        np.testing.assert_allclose(rows["same"][f"{agent}_heldout_ce"], rows["same"][f"{agent}_fitness"], rtol=1e-6)
+        assert np.all(np.isfinite(rows["fresh"][f"{agent}_heldout_ce"]))
+    assert not np.allclose(rows["fresh"]["mean_heldout_ce"], rows["fresh"]["mean_fitness"])
+    wrong = fresh.replace(obs=fresh.obs[..., :4], next_obs=fresh.next_obs[..., :4])
+    with pytest.raises(ValueError, match="held-out demonstrations.*size 4.*'bandit'"):
+        make_evil(c, spec, demos, heldout=wrong)
 
 
 def test_members_share_the_training_key_and_pi0(growing):

@@ -3,7 +3,8 @@ their final numbers on the train, validation and test dynamics (summary.json).
 
 Honest axes: the chart that mixes methods uses environment steps (the one axis that means the same for all);
 each method's own curve (EvIL per generation, BC per epoch, AIRL per iteration) has its own chart, labelled with
-what its `cross_entropy` column is (EvIL: its fitness on the training demos; BC: a held-out validation loss)."""
+what its `cross_entropy` column is (EvIL: its fitness on the training demos, beside the same agent's cross-entropy on
+the held-out demos where the run recorded it; BC: a held-out validation loss)."""
 
 import pandas as pd
 import streamlit as st
@@ -14,6 +15,12 @@ TABLE_METRICS = {"normalized_return": "normalized return", "return": "return", "
 BOUND = "true reward at the same k (bound)"
 NULL = "null reward R = 0 at the same k"
 EVIL_FITNESS = "EvIL (learned reward): fitness on the training demos"
+EVIL_HELDOUT = "EvIL (learned reward): the same agent on held-out demos"
+HELDOUT_LINES = {  # curves.csv column -> line, for the held-out chart
+    "heldout_cross_entropy": EVIL_HELDOUT,
+    "true_heldout_ce": BOUND,
+    "null_heldout_ce": NULL,
+}
 SMOOTHING = (1, 3, 5, 9, 15, 25, 51)
 
 st.title("Training curves")
@@ -62,7 +69,11 @@ def own_axis_section(env: str, curves: dict[str, pd.DataFrame]) -> None:
         name = f"{title}: {series.CE_MEANING[method]}" if metric == "cross_entropy" else f"{title}: true return"
         y_title = "cross-entropy (nats)" if metric == "cross_entropy" else "true return"
         fig_title = f"{data.ENV_TITLES[env]}: {title} per {step}"
-        fig = plots.band_figure({name: line(frame, metric)}, {name: COLOURS[title]}, fig_title, step, y_title)
+        lines, colours, dashed = {name: line(frame, metric)}, {name: COLOURS[title]}, ()
+        if metric == "cross_entropy" and frame.get("heldout_cross_entropy", pd.Series(dtype=float)).notna().any():
+            held = f"{title}: {series.HELDOUT_MEANING[method]}"  # the same quantity off the fit, beside it
+            lines[held], colours[held], dashed = line(frame, "heldout_cross_entropy"), COLOURS[title], (held,)
+        fig = plots.band_figure(lines, colours, fig_title, step, y_title, dashed=dashed)
         charts.append((method, fig))
         seeds.append(f"{title}: {series.seed_coverage(frame, metric, step)}")
     for column, (method, fig) in zip(st.columns(len(charts)), charts, strict=True):
@@ -101,6 +112,14 @@ def diagnostics_section(env: str, frame: pd.DataFrame) -> None:
         title = f"{data.ENV_TITLES[env]}: EvIL fitness and its bound"
         y_title = "cross-entropy on the training demos (nats)"
         charts.append((plots.band_figure(lines, colours, title, x_title, y_title, dashed=dashed), "ce"))
+    held = {name: column for column, name in HELDOUT_LINES.items() if column in frame.columns}
+    if EVIL_HELDOUT in held and frame[held[EVIL_HELDOUT]].notna().any():
+        lines = {name: line(frame, column) for name, column in held.items()}
+        colours = {EVIL_HELDOUT: plots.METHOD_COLOURS["evil"], NULL: plots.NULL_COLOUR}
+        title = f"{data.ENV_TITLES[env]}: EvIL on held-out demos and its bound"
+        y_title = "cross-entropy on the held-out demos (nats)"
+        dashed = tuple(n for n in (BOUND, NULL) if n in lines)
+        charts.append((plots.band_figure(lines, colours, title, x_title, y_title, dashed=dashed), "heldout"))
     if "k" in frame.columns:
         lines = {"k": line(frame, "k")}
         title = f"{data.ENV_TITLES[env]}: EvIL inner-loop length"
@@ -120,7 +139,9 @@ def diagnostics_section(env: str, frame: pd.DataFrame) -> None:
         "EvIL's fitness is the cross-entropy (nats) on the training demonstrations of a policy trained for k "
         "inner-loop steps on the learned reward (lower is better); the dashed bound is the same with the true "
         "reward in its place, and the null line with R = 0. Where the bound is not clearly below the null line, "
-        "the fitness cannot lead the search to the true reward at this k. Non-finite members (if recorded): "
+        "the fitness cannot lead the search to the true reward at this k. The held-out chart (if recorded) is the "
+        "same three agents' cross-entropy on the judge's held-out demonstrations, which nothing selects on: a "
+        "fitness that falls while it rises is fitting the training demos. Non-finite members (if recorded): "
         "population members whose fitness was NaN or infinite in that generation (never smoothed)."
     )
 

@@ -199,6 +199,7 @@ def _training_curves(rng: np.random.Generator, env: str, method: str, expert: fl
     columns = ["seed", "step", "env_steps", "cross_entropy", "true_return"]
     if method == "evil":
         columns += ["true_fitness", "null_fitness", "true_reward_return", "k", "fitness_min", "fitness_max", "l1_after"]
+        columns += ["heldout_cross_entropy", "true_heldout_ce", "null_heldout_ce"]
     lines = [",".join(columns)]
     for seed in SEEDS:
         rate = rng.uniform(0.08, 0.14) * 40 / steps
@@ -218,6 +219,8 @@ def _training_curves(rng: np.random.Generator, env: str, method: str, expert: fl
                 null = start_ce + 0.05 * np.log2(k)  # R = 0: PPO drifts away from the untrained policy
                 row += [bound, null, expert + rng.normal(0.0, 0.02 * abs(expert)), k, ce - spread, ce + spread]
                 row += [500.0 * np.exp(-0.15 * step) + 5.0]
+                # Off the fit: the held-out cross-entropy of the same three agents sits above the training one.
+                row += [ce + 0.2 + rng.normal(0.0, 0.02), bound + 0.1, null + 0.05]
             lines.append(",".join(_cell(v) for v in row))
     return "\n".join(lines) + "\n"
 

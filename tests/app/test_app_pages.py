@@ -370,14 +370,16 @@ def test_curves_each_method_on_its_own_axis_says_what_it_is(open_app, complete_r
         fig = figures[f"Gridworld: {method.upper() if method == 'bc' else 'EvIL'} per {step}"]
         assert fig["layout"]["xaxis"]["title"]["text"] == step
         assert fig["layout"]["yaxis"]["title"]["text"] == "cross-entropy (nats)"
-        assert {t["name"] for t in fig["data"]} == {name, f"{name} ± se"}  # one method, one quantity per chart
+        # One method per chart; EvIL's also has the same agent off the fit (held-out demos), dashed.
+        held = {"EvIL: the same agent's cross-entropy on held-out demos"} if method == "evil" else set()
+        assert {t["name"] for t in fig["data"]} == {n for h in (name, *held) for n in (h, f"{h} ± se")}
         expected = frame.groupby("step")["cross_entropy"].mean().to_numpy()
         np.testing.assert_allclose(plotly_array(trace(fig, name)["y"]), expected)
     # AIRL records no cross-entropy while it trains: its own chart is its return per iteration.
     airl = figures["Gridworld: AIRL per iteration"]
     assert {t["name"] for t in airl["data"]} == {"AIRL: true return", "AIRL: true return ± se"}
     captions = " ".join(messages(at, "caption"))
-    assert "nats" in captions and "can be negative" in captions and "different quantities" in captions
+    assert "nats" in captions and "can be negative" in captions and "each has its own chart" in captions
 
 
 @pytest.mark.parametrize("bc_env_steps", [math.nan, 0.0])
@@ -442,6 +444,33 @@ def test_curves_show_evil_diagnostics(open_app, complete_results):
     np.testing.assert_allclose(plotly_array(null["y"]), frame.groupby("step")["null_fitness"].mean().to_numpy())
     k = trace(figures["Reacher: EvIL inner-loop length"], "k")
     assert set(plotly_array(k["y"])) == {1.0, 2.0, 4.0, 8.0}
+
+
+def test_curves_show_evil_heldout_cross_entropy_beside_its_fitness(open_app, complete_results):
+    grid = pd.read_csv(complete_results / "online" / "gridworld-evil" / "curves.csv")
+    file = complete_results / "online" / "reacher-evil" / "curves.csv"
+    held_columns = ["heldout_cross_entropy", "true_heldout_ce", "null_heldout_ce"]
+    pd.read_csv(file).drop(columns=held_columns).to_csv(file, index=False)
+    at = open_app(complete_results, CURVES)
+    figures = figures_by_title(at)
+    mean = lambda column: grid.groupby("step")[column].mean().to_numpy()
+    held = figures["Gridworld: EvIL on held-out demos and its bound"]
+    for name, column in (
+        ("EvIL (learned reward): the same agent on held-out demos", "heldout_cross_entropy"),
+        ("true reward at the same k (bound)", "true_heldout_ce"),
+        ("null reward R = 0 at the same k", "null_heldout_ce"),
+    ):
+        np.testing.assert_allclose(plotly_array(trace(held, name)["y"]), mean(column), rtol=1e-6)
+    own = figures["Gridworld: EvIL per generation"]
+    fit = trace(own, "EvIL: fitness: cross-entropy of the ES mean's k-step agent on the TRAINING demos")
+    off = trace(own, "EvIL: the same agent's cross-entropy on held-out demos")
+    np.testing.assert_allclose(plotly_array(fit["y"]), mean("cross_entropy"), rtol=1e-6)
+    np.testing.assert_allclose(plotly_array(off["y"]), mean("heldout_cross_entropy"), rtol=1e-6)
+    assert off["line"]["dash"] == "dash" and fit["line"].get("dash") in (None, "solid")
+    # A run that did not record it (older results): no held-out chart, one line on its own axis.
+    assert "Reacher: EvIL on held-out demos and its bound" not in figures
+    names = [t["name"] for t in figures["Reacher: EvIL per generation"]["data"] if t.get("showlegend", True)]
+    assert names == ["EvIL: fitness: cross-entropy of the ES mean's k-step agent on the TRAINING demos"]
 
 
 def test_curves_final_numbers(open_app, complete_results):
