@@ -30,6 +30,7 @@ PAGES = {
     "Training curves": "curves",
     "Rewards": "rewards",
     "Environment recovery": "recovery",
+    "Transfer over families": "family",
     "Sweeps": "sweeps",
 }
 STABLE_S = 0.3  # the ready state must hold this long (it is subtracted from the time)

@@ -7,11 +7,19 @@ from pathlib import Path
 # uses it for the stages too). Most of the suite's time on a CPU is compiling; a program is keyed by its HLO,
 # flags and jax version, so any change to the code compiles afresh and what runs is the same executable either
 # way. A JAX_COMPILATION_CACHE_DIR of the caller's own wins (an empty folder measures a cold run).
+_CALLER_FLAGS = "XLA_FLAGS" in os.environ  # a caller's own XLA_FLAGS win
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(Path(__file__).resolve().parent.parent / ".jax_cache"))
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.2")
 
 import evil  # noqa: E402, F401, I001  (sets the safe XLA flags before jax is imported)
 import pytest  # noqa: E402
+
+# On top of evil/_xla.py's safe flags the suite compiles with LLVM at -O0 (the same HLO, less backend optimisation):
+# on this 2-core CPU the suite mostly compiles small programs, and -O0 took tests/test_es.py from 132 to 105 s and
+# tests/test_ppo.py + tests/test_airl.py from 166 to 146 s (cold cache, one process each). Every process the suite
+# starts (stages, CLIs, `dvc exp` runs) inherits it; the pipeline itself compiles at the default level.
+if not _CALLER_FLAGS:
+    os.environ["XLA_FLAGS"] += " --xla_backend_optimization_level=0"
 
 if "jax" in sys.modules:  # a plugin imported jax before the environment was set: it read its config already
     jax = sys.modules["jax"]
@@ -25,6 +33,7 @@ if "jax" in sys.modules:  # a plugin imported jax before the environment was set
 HEAVIEST_FIRST = (
     "tests/test_pipeline.py",
     "tests/app/test_app_sweeps.py",
+    "tests/test_stage_resume.py",
     "tests/test_es.py",
     "tests/test_transfer.py",
     "tests/test_families.py",

@@ -541,8 +541,8 @@ def with_fitness(evil, fault):
     evaluate = evil.evaluate_population
 
     def faulty(state, population, train_key, num_inner, data=None):
-        fit, ret = evaluate(state, population, train_key, num_inner, data)
-        return fault(fit, state), ret
+        fit, ret, held = evaluate(state, population, train_key, num_inner, data)
+        return fault(fit, state), ret, held
 
     evil.evaluate_population = faulty
     return evil

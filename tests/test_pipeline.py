@@ -1,42 +1,28 @@
 """The DVC pipeline on the smoke scale, in a throw-away git+dvc copy of this repository.
 
-To keep the suite short this reproduces the `experts` stages (every env) and two `online` stages (EvIL and BC on
-Gridworld) through DVC, and runs the report on what exists. Stage processes share the suite's persistent XLA
-compilation cache (tests/conftest.py), so the programs that the sweep and the resume test compile again are read
-back instead. Checks: the results contract is written and `dvc status` is clean for what ran; one knob (experts,
-BC, EvIL) reruns only the stages that read it; a queued 2-point sweep runs; a killed stage resumes from its
-checkpoint to identical metrics.
+To keep the suite short this reproduces the `experts` stages (every env), two `online` stages (EvIL and BC on
+Gridworld) and BC's transfer and family judges through DVC, and runs the report on what exists. Stage processes
+share the suite's persistent XLA compilation cache (tests/conftest.py). Checks: the results contract is written
+and `dvc status` is clean for what ran; one knob (experts, BC, EvIL, a family) reruns only the stages that read it.
+A queued 2-point `dvc exp` sweep is tests/app/test_app_sweeps.py's (read back on the Sweeps page), a killed
+stage's resume tests/test_stage_resume.py's: each in a copy of its own, so they run beside this one.
 """
 
 from __future__ import annotations
 
 import csv
 import json
-import os
-import shutil
-import signal
-import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from smoke_copy import sh, smoke_copy
 
 from evil.params import load_config
 
 # pytest-timeout counts the module fixture (eight stages) against the first test that uses it.
 pytestmark = pytest.mark.timeout(1800)
-
-REPO = Path(__file__).resolve().parent.parent
-GIT = ["git", "-c", "user.email=ci@example.invalid", "-c", "user.name=ci"]
-
-
-def sh(cmd, cwd, timeout=900, check=True):
-    out = subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
-    if check and out.returncode != 0:
-        raise AssertionError(f"{' '.join(cmd)} failed ({out.returncode}):\n{out.stdout[-3000:]}\n{out.stderr[-3000:]}")
-    return out
 
 
 def set_param(repo: Path, line_from: str, line_to: str) -> None:
@@ -48,18 +34,7 @@ def set_param(repo: Path, line_from: str, line_to: str) -> None:
 
 @pytest.fixture(scope="module")
 def smoke_repo(tmp_path_factory) -> Path:
-    repo = tmp_path_factory.mktemp("smoke") / "repo"
-    listed = sh(["git", "ls-files", "--cached", "--others", "--exclude-standard"], REPO).stdout.split()
-    for rel in listed:
-        src = REPO / rel
-        if src.is_file() and not rel.startswith(("results/", "data/")):
-            (repo / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(src, repo / rel)
-    set_param(repo, "\nscale: cpu ", "\nscale: smoke")  # the key at the start of a line, not the header's mention
-    assert load_config(repo / "params.yaml").scale == "smoke"
-    sh(["git", "init", "-q"], repo)
-    sh([*GIT, "add", "-A"], repo)
-    sh([*GIT, "commit", "-qm", "smoke copy"], repo)
+    repo = smoke_copy(tmp_path_factory.mktemp("smoke") / "repo")
     sh(["dvc", "repro", "--no-run-cache", *REPRODUCED], repo, timeout=1500)
     sh([sys.executable, "-m", "pipeline.report"], repo)
     return repo
@@ -165,47 +140,3 @@ def test_one_knob_reruns_only_the_stages_that_read_it(smoke_repo):
     finally:
         params.write_text(original)
     assert json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout) == {}
-
-
-def test_queued_two_point_sweep_runs(smoke_repo):
-    sh([*GIT, "add", "-A"], smoke_repo)
-    sh([*GIT, "commit", "-qm", "smoke results", "--allow-empty"], smoke_repo)
-    sh(["dvc", "exp", "run", "--queue", "experts@cartpole", "-S", "envs.cartpole.test_gravity=12.0,14.0"], smoke_repo)
-    sh(["dvc", "queue", "start", "-j", "1"], smoke_repo)
-    deadline = time.time() + 900
-    while time.time() < deadline:
-        status = sh(["dvc", "queue", "status"], smoke_repo).stdout
-        if "Queued" not in status and "Running" not in status:
-            break
-        time.sleep(5)
-    assert status.count("Success") == 2, status
-    shown = json.loads(sh(["dvc", "exp", "show", "--json"], smoke_repo).stdout)
-    text = json.dumps(shown)
-    assert "12.0" in text and "14.0" in text
-
-
-def test_killed_stage_resumes_from_checkpoint_with_identical_metrics(smoke_repo):
-    # One PPO update per chunk and enough of them that the kill lands mid-run however fast the machine is.
-    overrides = ["experts.cartpole.chunk=1", "experts.cartpole.num_updates=200"]
-    # The run to be killed reads the suite's compilation cache but writes none: a kill mid-write would leave a cut
-    # entry there for later runs.
-    env = {**os.environ, "PYTHONUNBUFFERED": "1", "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS": "1e9"}
-    cmd = [sys.executable, "-m", "pipeline.experts", "cartpole", *overrides]
-    sh(cmd, smoke_repo)
-    reference = json.loads((smoke_repo / "results/experts/cartpole/metrics.json").read_text())
-    ckpt_dir = smoke_repo / "checkpoints/experts/cartpole"
-    assert not any(ckpt_dir.glob("*.msgpack")), "a finished run removes its checkpoints"
-    proc = subprocess.Popen(cmd, cwd=smoke_repo, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    deadline = time.time() + 600
-    while time.time() < deadline and not any(ckpt_dir.glob("train-*.msgpack")):
-        assert proc.poll() is None, "the run ended before it wrote a checkpoint"
-        time.sleep(0.01)
-    proc.send_signal(signal.SIGKILL)  # at once: a finished phase removes its checkpoint
-    proc.wait()
-    assert any(ckpt_dir.glob("*.msgpack")), "the killed run left its checkpoint"
-    resumed = sh(cmd, smoke_repo)
-    again = json.loads((smoke_repo / "results/experts/cartpole/metrics.json").read_text())
-    for dyn in ("train", "test"):
-        for key in ("expert_return", "random_return", "heldout_cross_entropy", "demo_return"):
-            assert again[dyn][key] == reference[dyn][key], (dyn, key, again[dyn][key], reference[dyn][key])
-    assert "resuming experts@cartpole" in resumed.stderr and "from its checkpoint" in resumed.stderr

@@ -88,7 +88,9 @@ def run(out: str, coordinator: str = "", processes: str = "1", process_id: str =
 
 
 def spawn(out: Path, *args: str, devices: int = 1) -> subprocess.Popen:
-    flags = SAFE_CPU_FLAG + (f" --xla_force_host_platform_device_count={devices}" if devices > 1 else "")
+    # The suite's own flags (tests/conftest.py: the safe ones and its -O0), so every process compiles alike.
+    flags = os.environ.get("XLA_FLAGS", SAFE_CPU_FLAG)
+    flags += f" --xla_force_host_platform_device_count={devices}" if devices > 1 else ""
     env = {**os.environ, "XLA_FLAGS": flags, "PYTHONPATH": str(REPO)}
     for name in ("EVIL_COORDINATOR", "EVIL_NUM_PROCESSES", "EVIL_PROCESS_ID"):
         env.pop(name, None)

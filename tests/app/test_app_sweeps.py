@@ -1,22 +1,23 @@
 """The Sweeps page on real `dvc exp` experiments: a minimal DVC project laid out like this repository
 (tests/app/synthetic_sweeps.py: the page reads it through DVC and git exactly as it reads this repository),
-and at the end the acceptance run on a copy of this repository (`experts@cartpole` at scale=smoke)."""
+and at the end the acceptance run on a copy of this repository: a queued two-point sweep of `experts@cartpole` at
+scale=smoke."""
 
 from __future__ import annotations
 
-import shutil
 import subprocess
-from pathlib import Path
+import time
 
 import numpy as np
 import pandas as pd
 import pytest
-from synthetic_sweeps import GIT, dvc, expected_value, init_project, sh
+from smoke_copy import sh as stage_sh
+from smoke_copy import smoke_copy
+from synthetic_sweeps import dvc, expected_value, init_project, sh
 from test_app_pages import SWEEPS, charts, messages, plotly_array
 
 from app import sweep_stats, sweeps
 
-REPO = Path(__file__).resolve().parents[2]
 PARAM = "evil.gridworld.sigma"
 TEST_GROUP = ("online", "gridworld", "evil", "", "test")
 SEEDS = (0, 1, 2)
@@ -163,31 +164,31 @@ def test_seed_sweep_pools_into_error_bars_and_a_second_param_splits_series():
 
 @pytest.mark.slow
 @pytest.mark.timeout(1800)
-def test_real_pipeline_experiments_appear_on_the_sweeps_page(open_app, complete_results, tmp_path, monkeypatch):
-    """Two `dvc exp run experts@cartpole` at scale=smoke in a temp git copy of this repository, differing in
-    `seeds` (the experts use the first seed), found on the Sweeps page with that param."""
-    repo = tmp_path / "repo"
-    listed = sh(["git", "ls-files", "--cached", "--others", "--exclude-standard"], REPO).split()
-    for rel in listed:
-        if (REPO / rel).is_file() and not rel.startswith(("results/", "data/")):
-            (repo / rel).parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(REPO / rel, repo / rel)
-    text = (repo / "params.yaml").read_text()
-    assert "\nscale: cpu " in text
-    (repo / "params.yaml").write_text(text.replace("\nscale: cpu ", "\nscale: smoke ", 1))
-    sh(["git", "init", "-q"], repo)
-    sh([*GIT, "add", "-A"], repo)
-    sh([*GIT, "commit", "-qm", "smoke copy"], repo)
+def test_a_queued_real_sweep_runs_and_the_sweeps_page_compares_it(open_app, complete_results, tmp_path, monkeypatch):
+    """`dvc exp run --queue experts@cartpole -S envs.cartpole.test_gravity=12.0,14.0` at scale=smoke in a git copy
+    of this repository, run by `dvc queue start`, found on the Sweeps page with the param that differs and the
+    expert's test-dynamics return (the dynamics that param sets) drawn against it."""
+    repo = smoke_copy(tmp_path / "repo")
     # The stages read the suite's compilation cache (tests/conftest.py; dvc passes the environment on).
-    for seed in (0, 1):
-        sh(dvc("exp", "run", "-q", "-n", f"seed{seed}", "experts@cartpole", "-S", f"seeds=[{seed}]"), repo, 1500)
+    stage_sh(dvc("exp", "run", "--queue", "experts@cartpole", "-S", "envs.cartpole.test_gravity=12.0,14.0"), repo)
+    stage_sh(dvc("queue", "start", "-j", "1"), repo)  # its worker, and so the stages, get the smoke stage env
+    deadline = time.time() + 1200
+    while time.time() < deadline:
+        status = sh(dvc("queue", "status"), repo)
+        if "Queued" not in status and "Running" not in status:
+            break
+        time.sleep(5)
+    assert status.count("Success") == 2, status
     monkeypatch.setenv("EVIL_REPO", str(repo))
     at = open_app(complete_results, SWEEPS)
     assert not at.exception and not at.error, messages(at, "error")
-    table = runs_table(at).set_index("experiment")
-    assert table.loc["seed0", "param seeds"] == "[0]" and table.loc["seed1", "param seeds"] == "[1]"
-    at.selectbox(key="sw-group").set_value(("experts", "cartpole", "expert", "", "train")).run()
+    table = runs_table(at)
+    runs = table[table["experiment"] != "master (baseline)"]
+    assert sorted(runs["param envs.cartpole.test_gravity"]) == ["12.0", "14.0"] and set(runs["state"]) == {"done"}
+    assert "param seeds" not in table.columns  # the same in every run: not a changed param
+    at.selectbox(key="sw-group").set_value(("experts", "cartpole", "expert", "", "test")).run()
+    assert at.selectbox(key="sw-param").value == "envs.cartpole.test_gravity"
     line = mean_line(figure(at))
-    assert line["x"] == ["[0]", "[1]"] and np.isfinite(plotly_array(line["y"])).all()
+    assert plotly_array(line["x"]).tolist() == [12.0, 14.0] and np.isfinite(plotly_array(line["y"])).all()
     out = subprocess.run(["git", "-C", str(repo), "for-each-ref", "refs/exps"], capture_output=True, text=True)
-    assert out.stdout.count("/seed") == 2
+    assert len(out.stdout.splitlines()) == 2, out.stdout
