@@ -74,6 +74,7 @@ stages:
         - pipeline/methods.py
         - pipeline/judge.py
         - pipeline/common.py
+        - pipeline/resumable.py
         - evil/contract.py
         - evil/config.py
         - evil/params.py
@@ -140,6 +141,7 @@ stages:
         - pipeline/judge.py
         - pipeline/online.py
         - pipeline/common.py
+        - pipeline/resumable.py
         - evil/contract.py
         - evil/config.py
         - evil/params.py
@@ -183,6 +185,7 @@ stages:
       deps:
         - pipeline/underspecified.py
         - pipeline/common.py
+        - pipeline/resumable.py
         - pipeline/judge.py
         - evil/recovery.py
         - evil/es.py
@@ -241,6 +244,7 @@ stages:
       deps:
         - pipeline/gravity.py
         - pipeline/common.py
+        - pipeline/resumable.py
         - evil/recovery_gravity.py
         - evil/recovery.py
         - evil/es.py
@@ -294,6 +298,7 @@ stages:
         - pipeline/family.py
         - pipeline/judge.py
         - pipeline/common.py
+        - pipeline/resumable.py
         - evil/contract.py
         - evil/config.py
         - evil/params.py
@@ -346,6 +351,7 @@ stages:
         - pipeline/family.py
         - pipeline/judge.py
         - pipeline/common.py
+        - pipeline/resumable.py
         - evil/contract.py
         - evil/config.py
         - evil/params.py

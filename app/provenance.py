@@ -2,10 +2,11 @@
 and whether they look stale: shown in the sidebar of every page.
 
 ``provenance.json`` (``dvc repro report``): ``{"commit": sha | null, "dirty": bool | null, "params_digest": sha256
-hex | null, "dvc_lock_digest": sha256 hex | null, "date": ISO time}``. The staleness check compares the digests recorded
-there with those of the ``params.yaml`` and ``dvc.lock`` beside the results folder (its parent is taken to be the
-project); a cheap stand-in for ``dvc status``, which would need DVC and the repository. The ``dvc.lock`` digest
-is ``evil.contract.lock_digest``, the one ``pipeline/report.py`` records.
+hex | null, "dvc_lock_digest": sha256 hex | null, "date": ISO time, "host": {"machine", "cpu", "isa", "jax",
+"jaxlib", "xla_flags"} (optional: older results lack it)}``; the sidebar says which machine computed them. The
+staleness check compares the digests recorded there with those of the ``params.yaml`` and ``dvc.lock`` beside the
+results folder (its parent is taken to be the project); a cheap stand-in for ``dvc status``, which would need DVC and
+the repository. The ``dvc.lock`` digest is ``evil.contract.lock_digest``, the one ``pipeline/report.py`` records.
 """
 
 from __future__ import annotations
@@ -38,7 +39,21 @@ def _parse_provenance(file: Path) -> dict:
     for key, kinds in kinds_of.items():
         if key not in doc or not isinstance(doc[key], kinds):
             raise data.MalformedResult(file, f"{key!r} is missing or of the wrong type ({doc.get(key)!r})")
+    host = doc.get("host")  # absent in results made before the report recorded it
+    if host is not None and not (isinstance(host, dict) and all(isinstance(v, (str, none)) for v in host.values())):
+        raise data.MalformedResult(file, f"'host' is not a mapping of names to strings ({host!r})")
     return doc
+
+
+def host_caption(host: dict | None) -> str:
+    """Where the numbers were computed: XLA compiles for the host CPU, so another CPU gives other numbers."""
+    if not host:
+        return "Computed on an unrecorded machine (results made before the report recorded it)."
+    isa = f", {host['isa']}" if host.get("isa") else ""
+    return (
+        f"Computed on {host.get('cpu') or 'an unnamed CPU'} ({host.get('machine') or '?'}{isa}), jax "
+        f"{host.get('jax') or '?'}: XLA compiles for the CPU it runs on, so another CPU reproduces other numbers."
+    )
 
 
 @data._parser
@@ -109,6 +124,7 @@ def sidebar(root: Path | None = None) -> None:
         f"Made from commit `{commit[:10] if commit else 'unknown (no git)'}`{state}, "
         f"`params.yaml` digest `{short(provenance['params_digest'])}`, on {provenance['date']}."
     )
+    st.sidebar.caption(host_caption(provenance.get("host")))
     project = project_of(root)
     if project is None:
         st.sidebar.caption(

@@ -7,7 +7,8 @@ judge, i.e. the transfer judge's fresh PPO agents trained on the env's own rewar
 recovered reward is held to). A member's reference (normalised return 1) is its oracle, else its true-reward judge.
 Writes results/family/<env>/{members.json, summary_rows.json (family rows of method true_reward), metrics.json,
 paths.npz} (paths: one episode of the true-reward judge per member, `pipeline.family.paths_of`).
-Both halves run at once, one process each; the stage's files are moved into place together.
+Both halves run at once, one process each, each kept as it finishes (`pipeline.resumable`: a killed stage resumes
+with the half it lacks); the stage's files are moved into place together.
 """
 
 from __future__ import annotations
@@ -25,8 +26,9 @@ from evil.evaluate import normalized_return
 from evil.families import PARAM, describe, make_family, stack
 from evil.family_judge import evaluate_family, reference_family, train_family
 from evil.io import save_json, save_npz
-from pipeline.common import RESULTS, Staging, map_seeds, run_main
+from pipeline.common import RESULTS, Staging, run_main
 from pipeline.judge import judge_ppo
+from pipeline.resumable import TaskStore, map_resumable
 
 FAMILY_ENVS = ("gridworld", "reacher")  # the envs whose methods (EvIL, BC, AIRL) have a reward to judge
 # A family judgement's key: its seed plus the offset of its half (the transfer judges use 1000-3000), the member
@@ -114,7 +116,6 @@ def reference_half(env: str, cfg: Config, half: str) -> dict:
         flush=True,
     )
     return {
-        "family": family,
         "random": randoms,
         "oracle": oracles,
         "true_reward": true_reward,
@@ -125,11 +126,13 @@ def reference_half(env: str, cfg: Config, half: str) -> dict:
 
 
 def run(env: str, cfg: Config) -> None:
-    halves = map_seeds(functools.partial(reference_half, env, cfg), FAMILIES)
+    store = TaskStore.open("family", env, cfg)
+    halves = map_resumable(functools.partial(reference_half, env, cfg), FAMILIES, store)
     members, rows, metrics, paths = {}, [], {}, {}
     has_oracle = bool(np.isfinite(halves[0]["oracle"]).all())
     for half, h in zip(FAMILIES, halves, strict=True):
-        records = describe(h["family"])
+        _, family, _, _ = family_of(cfg, env, half)
+        records = describe(family)
         columns = (records, h["random"], h["oracle"], h["true_reward"], h["reference"])
         for rec, lo, orc, tr, ref in zip(*columns, strict=True):
             rec.update(
@@ -140,7 +143,7 @@ def run(env: str, cfg: Config) -> None:
             )
         members[half] = records
         half_rows = rows_of(
-            "family", env, "true_reward", half, h["family"], 0, h["true_reward"], h["reference"], h["random"]
+            "family", env, "true_reward", half, family, 0, h["true_reward"], h["reference"], h["random"]
         )
         rows += half_rows
         metrics[half] = {"true_reward": spread([r["normalized_return"] for r in half_rows]), "wall_s": h["wall_s"]}
@@ -159,6 +162,7 @@ def run(env: str, cfg: Config) -> None:
     save_json(out / "metrics.json", metrics)
     save_json(out / "summary_rows.json", summary_doc([], family=rows))
     staging.commit()
+    store.clear()
 
 
 def main(argv=None):

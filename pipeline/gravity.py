@@ -4,7 +4,8 @@ Reads `data/experts/cartpole/gravity_demos.{npz,json}` (experts@cartpole's set r
 `recovery.cartpole.gravity`; demos of another gravity are refused, naming the file) and the `recovery.cartpole`
 and `seeds` params. For every seed EvIL runs on the genome {gravity leaf (+ reward when `learn_reward`)}
 (`evil.recovery_gravity`) on gymnax's CartPole-v1 (the known simulator; `envs.cartpole` is not read: the genome
-sets gravity); the seeds run in parallel (`pipeline.common.map_seeds`). Writes
+sets gravity); the seeds and the fitness probe below run in parallel, each kept as it finishes so a killed stage
+resumes (`pipeline.resumable`). Writes
 results/gravity/cartpole/{recovered.json, trajectory.csv, summary_rows.json, metrics.json} (the format agreed
 for the recovery stages). `metrics.json` also holds `fitness_vs_gravity`: at one fixed key, the members'
 cross-entropy and the transition error over a gravity grid (is gravity identifiable from the demos?).
@@ -25,7 +26,8 @@ from evil.demos import load_demos
 from evil.envs import make_env
 from evil.io import FileFormatError, save_csv, save_json
 from evil.params import ConfigError
-from pipeline.common import DATA, RESULTS, Progress, Staging, map_seeds, run_main, write_stage_summary
+from pipeline.common import DATA, RESULTS, Progress, Staging, run_main, write_stage_summary
+from pipeline.resumable import TaskStore, map_resumable
 
 TARGETS = ("cartpole",)
 STAGE, EXPERIMENT, PARAM = "gravity", "cartpole", "gravity"
@@ -121,6 +123,11 @@ def fitness_vs_gravity(cfg: Config, seed: int) -> dict:
     }
 
 
+def gravity_task(cfg: Config, task: int | str) -> dict:
+    """One of the stage's tasks: a seed's recovery, or (`"probe"`) the fitness over gravity at the first seed's key."""
+    return fitness_vs_gravity(cfg, int(cfg.seeds[0])) if task == "probe" else run_seed(cfg, task)
+
+
 def _mean_se(x) -> tuple[float, float]:
     x = np.asarray(x, float)
     return float(x.mean()), float(x.std(ddof=1) / np.sqrt(len(x))) if len(x) > 1 else 0.0
@@ -180,10 +187,11 @@ def run(target: str, cfg: Config) -> None:
     load_gravity_demos(make_env("cartpole"), rcfg.gravity)  # before any training
     start = time.time()
     staging = Staging(f"{STAGE}/{target}")
-    results = map_seeds(functools.partial(run_seed, cfg), cfg.seeds)
-    probe = fitness_vs_gravity(cfg, int(cfg.seeds[0]))
+    store = TaskStore.open(STAGE, target, cfg, inputs=[DEMOS.with_suffix(".npz"), DEMOS.with_suffix(".json")])
+    *results, probe = map_resumable(functools.partial(gravity_task, cfg), [*cfg.seeds, "probe"], store)
     m = write_outputs(cfg, results, probe, staging.root, time.time() - start)
     staging.commit()
+    store.clear()
     print(
         f"gravity@cartpole: truth {rcfg.gravity}, estimate {m['mean_estimate']:.3f} ± {m['se_estimate']:.3f} "
         f"(n={len(results)}, rel. error {100 * m['mean_rel_error']:.1f}%), {m['wall_s']:.0f}s",

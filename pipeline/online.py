@@ -9,12 +9,15 @@ on it from scratch, their true return over `evaluation.episodes` fresh episodes 
 held-out expert rollouts of the same dynamics (`pipeline.judge`). The methods are `pipeline.methods.METHODS`.
 
 Everything the stage reads is read and checked before any training (`check_inputs`); its files are written to a
-staging folder and moved into place once every seed has been trained and judged (`pipeline.common.Staging`);
-EvIL's checkpoints are removed only after that, so an interrupted stage resumes instead of starting over.
+staging folder and moved into place once every seed has been trained and judged (`pipeline.common.Staging`).
+An interrupted stage resumes instead of starting over: each finished seed (its result and files) is kept
+(`pipeline.resumable`), and EvIL's seeds also resume mid-training from their checkpoints; both are removed only
+once the outputs are in place.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import sys
 from pathlib import Path
@@ -26,9 +29,10 @@ from evil.config import Config
 from evil.contract import ONLINE_ENVS
 from evil.envs import make_env_from_config
 from evil.io import FileFormatError, load_json, save_csv, save_json
-from pipeline.common import RESULTS, Staging, map_seeds, run_main, write_stage_summary
+from pipeline.common import DATA, RESULTS, Staging, run_main, write_stage_summary
 from pipeline.judge import demos_of, expert_reference
 from pipeline.methods import METHODS, SeedResult, evil_checkpoint
+from pipeline.resumable import TaskStore, map_resumable
 
 TARGETS = tuple(f"{e}-{m}" for e in ONLINE_ENVS for m in METHODS)
 
@@ -81,13 +85,24 @@ def run_seed(method: str, env: str, cfg: Config, root: Path, seed: int) -> SeedR
     raise RuntimeError(f"online@{env}-{method} seed {seed}: foreign checkpoints keep appearing")
 
 
+def kept_seed(method: str, env: str, cfg: Config, root: Path, seed: int) -> dict:
+    """`run_seed` as a resumable task: its files under `root`, its result as a plain mapping."""
+    return dataclasses.asdict(run_seed(method, env, cfg, root, seed))
+
+
 def run(target: str, cfg: Config) -> None:
     env, method = target.split("-")
     check_inputs(env, method, cfg)
     staging = Staging(f"online/{target}")
-    results = map_seeds(functools.partial(run_seed, method, env, cfg, staging.root), cfg.seeds)
+    # What a seed reads: the expert's demos and references; AIRL, EvIL's env steps (its budget).
+    inputs = [DATA / "experts" / env, RESULTS / "experts" / env, RESULTS / "online" / f"{env}-evil" / "metrics.json"]
+    store = TaskStore.open("online", target, cfg, inputs=inputs)
+    kept = map_resumable(functools.partial(kept_seed, method, env, cfg), cfg.seeds, store, with_files=True)
+    store.copy_files(cfg.seeds, staging.root)
+    results = [SeedResult(**r) for r in kept]
     write_online_results(target, cfg.seeds, results, staging.root)
     staging.commit()
+    store.clear()
     if method == "evil":  # only now: until the outputs are in place, a rerun resumes from them
         for seed in cfg.seeds:
             remove_checkpoint(evil_checkpoint(env, cfg, seed))

@@ -4,16 +4,21 @@ Reads results/<stage>/<target>/summary_rows.json (each stage writes its own) and
 results/summary.json = {"schema": 1, "rows": [...], "recovery": [...], "family": [...]} and
 results/claims.json = {"schema": 1, "claims": [{"id", "text", "verdict", "evidence"}]} and
 results/provenance.json = {"commit": git HEAD or null, "dirty": bool (null without git), "params_digest" (null
-without params.yaml), "dvc_lock_digest" (null without dvc.lock), "date"}: what the dashboard says the results came
-from.
+without params.yaml), "dvc_lock_digest" (null without dvc.lock), "date", "host"}: what the dashboard says the results
+came from. "host" is the machine the report ran on (under `dvc repro`, the one the stages ran on): its CPU, the widest
+vector instructions XLA can use there, jax/jaxlib and XLA_FLAGS. XLA compiles for the host CPU, so the same code and
+seeds give other numbers on another CPU (measured: README, "Reproducibility"); the host says which one made these.
 """
 
 from __future__ import annotations
 
 import hashlib
+import os
+import platform
 import subprocess
 import sys
 from datetime import UTC, datetime
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import numpy as np
@@ -103,6 +108,35 @@ def dirty(repo: Path) -> bool | None:
     return any(not (p == ignored[0] or p.startswith(ignored[1:])) for p in paths if p)
 
 
+# The widest x86 vector extensions XLA's CPU backend targets, widest first (/proc/cpuinfo flag -> name).
+ISA_FLAGS = (("avx512f", "AVX512"), ("avx2", "AVX2"), ("avx", "AVX"), ("sse4_2", "SSE4_2"))
+
+
+def host() -> dict:
+    """The CPU and the numeric stack the results were computed with (what XLA compiles for)."""
+    info = {}
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():  # the first processor's entries
+            key, _, value = line.partition(":")
+            info.setdefault(key.strip(), value.strip())
+    except OSError:  # not Linux: the processor string only
+        pass
+    cpu, flags = info.get("model name") or platform.processor() or None, set(info.get("flags", "").split())
+    versions = {}
+    for package in ("jax", "jaxlib"):
+        try:
+            versions[package] = version(package)
+        except PackageNotFoundError:
+            versions[package] = None
+    return {
+        "machine": platform.machine(),
+        "cpu": cpu,
+        "isa": next((name for flag, name in ISA_FLAGS if flag in flags), None),
+        **versions,
+        "xla_flags": os.environ.get("XLA_FLAGS"),
+    }
+
+
 def provenance(repo: Path) -> dict:
     """Which commit and inputs of ``repo`` the results come from, and when."""
     head = _git(repo, "rev-parse", "HEAD")
@@ -114,6 +148,7 @@ def provenance(repo: Path) -> dict:
         "params_digest": hashlib.sha256(params.read_bytes()).hexdigest() if params.is_file() else None,
         "dvc_lock_digest": lock_digest(lock.read_bytes()) if lock.is_file() else None,
         "date": datetime.now(UTC).isoformat(timespec="seconds"),
+        "host": host(),
     }
 
 

@@ -6,7 +6,8 @@ policy evaluated directly. Validation rows (`dynamics: "val"`: another wall layo
 choices are made; test rows are only reported. Writes results/transfer/<env>-<method>/{metrics.json,
 summary_rows.json}; `metrics.json` is `{"seed<s>": test judgement, "val": {"seed<s>": val judgement}}`.
 Everything it reads (what each seed saved, the online metrics, demos and expert references) is checked before any
-judge trains (`check_inputs`); its two files are moved into place together once every seed is judged.
+judge trains (`check_inputs`); each seed's judgement is kept as it finishes (`pipeline.resumable`: a killed stage
+resumes with the seeds it lacks), and the two files are moved into place together once every seed is judged.
 """
 
 from __future__ import annotations
@@ -19,10 +20,11 @@ from evil.config import Config
 from evil.envs import make_env_from_config
 from evil.io import FileFormatError, load_json, load_params, load_reward, save_json
 from evil.ppo import init_agent
-from pipeline.common import DATA, RESULTS, Staging, judged_row, map_seeds, run_main, write_stage_summary
+from pipeline.common import DATA, RESULTS, Staging, judged_row, run_main, write_stage_summary
 from pipeline.judge import judge_key, judge_ppo
 from pipeline.methods import METHODS
 from pipeline.online import TARGETS, check_judge_inputs
+from pipeline.resumable import TaskStore, map_resumable
 
 JUDGED_DYNAMICS = ("val", "test")
 
@@ -67,7 +69,10 @@ def check_inputs(target: str, cfg: Config) -> dict:
 def run(target: str, cfg: Config) -> None:
     env, method = target.split("-")
     online = check_inputs(target, cfg)
-    judgements = map_seeds(functools.partial(transfer_seed, target, cfg), cfg.seeds)
+    # What the judges read: the saved reward / policy, the expert's demos and references (evil.transfer's checks).
+    inputs = [DATA / "online" / target, DATA / "experts" / env, RESULTS / "experts" / env]
+    store = TaskStore.open("transfer", target, cfg, inputs=inputs)
+    judgements = map_resumable(functools.partial(transfer_seed, target, cfg), cfg.seeds, store)
     rows, metrics = [], {"val": {}}
     for seed, judged in zip(cfg.seeds, judgements, strict=True):
         metrics[f"seed{seed}"] = judged["test"]
@@ -80,6 +85,7 @@ def run(target: str, cfg: Config) -> None:
     save_json(out / "metrics.json", metrics)
     write_stage_summary(out / "summary_rows.json", rows)
     staging.commit()
+    store.clear()
 
 
 def main(argv=None):

@@ -7,7 +7,8 @@ policy is evaluated as it is. A member's return is normalised against its own re
 (its oracle where the env has one, else the true-reward judge; a random policy as 0). The validation half is where
 choices are made, the test half is only reported. Writes results/transfer_family/<env>-<method>/{metrics.json,
 summary_rows.json (family rows), paths.npz (one episode per member and seed, `pipeline.family.paths_of`)}.
-Everything it reads is checked first, the family against the one `family@<env>` judged (same members).
+Everything it reads is checked first, the family against the one `family@<env>` judged (same members). Each
+(seed, half) is kept as it finishes (`pipeline.resumable`), so a killed stage resumes with the ones it lacks.
 """
 
 from __future__ import annotations
@@ -27,9 +28,10 @@ from evil.family_judge import broadcast_agent, evaluate_family, train_family
 from evil.io import FileFormatError, load_json, load_params, load_reward, save_json, save_npz
 from evil.ppo import init_agent
 from evil.transfer import Rescaled, judge_factor
-from pipeline.common import DATA, RESULTS, Staging, map_seeds, run_main
+from pipeline.common import DATA, RESULTS, Staging, run_main
 from pipeline.family import FAMILY_ENVS, family_key, family_of, judge_settings, paths_of, rows_of, spread
 from pipeline.judge import demos_of, judge_ppo
+from pipeline.resumable import TaskStore, map_resumable
 
 TARGETS = tuple(f"{env}-{method}" for env in FAMILY_ENVS for method in ("evil", "bc", "airl"))
 
@@ -101,7 +103,9 @@ def run(target: str, cfg: Config) -> None:
     env, method = target.split("-")
     members = check_inputs(target, cfg)
     tasks = list(itertools.product(cfg.seeds, FAMILIES))
-    judged = map_seeds(functools.partial(judge_half, target, cfg), tasks)
+    # What the tasks read: the saved rewards / policies and the train demos (the reward rule's factor).
+    store = TaskStore.open("transfer_family", target, cfg, inputs=[DATA / "online" / target, DATA / "experts" / env])
+    judged = map_resumable(functools.partial(judge_half, target, cfg), tasks, store)
     rows, metrics, paths = [], {"judge": judge_settings(cfg, env)}, {}
     for (seed, half), j in zip(tasks, judged, strict=True):
         _, family, _, _ = family_of(cfg, env, half)
@@ -127,6 +131,7 @@ def run(target: str, cfg: Config) -> None:
     save_json(out / "summary_rows.json", summary_doc([], family=rows))
     save_json(out / "metrics.json", metrics)
     staging.commit()
+    store.clear()
 
 
 def main(argv=None):

@@ -9,9 +9,10 @@ Experiments (demo sets of experts@pointmass, the goal fixed at envs.pointmass.go
                (envs.pointmass.transfer_obstacle_*) by fresh PPO agents (the judge's rule, `evil.transfer`) against
                that arena's own expert and random.
   no-obstacle  demos made without one: the recovered obstacle must get out of the expert's way.
-For every seed in `seeds` (in parallel, `pipeline.common.map_seeds`) writes results/underspecified/<experiment>/
-{recovered.json, trajectory.csv, arena.npz, summary_rows.json, metrics.json} (read by app/recovery_files.py) and
-data/underspecified/<experiment>/seed<s>/reward.{msgpack,json}. Inputs are checked first.
+For every seed in `seeds` (in parallel, each kept as it finishes so a killed stage resumes: `pipeline.resumable`)
+writes results/underspecified/<experiment>/{recovered.json, trajectory.csv, arena.npz, summary_rows.json,
+metrics.json} (read by app/recovery_files.py) and data/underspecified/<experiment>/seed<s>/reward.{msgpack,json}.
+Inputs are checked first.
 """
 
 from __future__ import annotations
@@ -34,8 +35,9 @@ from evil.evaluate import normalized_return
 from evil.io import FileFormatError, load_json, save_csv, save_json, save_npz, save_params
 from evil.params import ConfigError
 from evil.transfer import Rescaled, evaluate_agents, judge_factor, train_on_reward
-from pipeline.common import DATA, RESULTS, Progress, Staging, map_seeds, run_main, summary_row, write_stage_summary
+from pipeline.common import DATA, RESULTS, Progress, Staging, run_main, summary_row, write_stage_summary
 from pipeline.judge import judge_key, judge_ppo
+from pipeline.resumable import TaskStore, map_resumable
 
 EXPERIMENTS = ("obstacle", "no-obstacle")
 NAMES = recovery.POINTMASS_PARAMS
@@ -356,9 +358,14 @@ def write_results(experiment: str, cfg: Config, results: list[dict], root: Path)
 def run(experiment: str, cfg: Config) -> None:
     check_inputs(experiment, cfg)
     staging = Staging(f"underspecified/{experiment}")
-    results = map_seeds(functools.partial(run_seed, experiment, cfg, staging.root), cfg.seeds)
+    # What a seed reads: the recovery sets' demos and the transfer arena's references (experts@pointmass).
+    inputs = [DATA / "experts" / "pointmass", RESULTS / "experts" / "pointmass"]
+    store = TaskStore.open("underspecified", experiment, cfg, inputs=inputs)
+    results = map_resumable(functools.partial(run_seed, experiment, cfg), cfg.seeds, store, with_files=True)
+    store.copy_files(cfg.seeds, staging.root)
     write_results(experiment, cfg, results, staging.root)
     staging.commit()
+    store.clear()
 
 
 def main(argv=None):

@@ -142,3 +142,23 @@ def test_make_train_is_short():
     fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "make_train")
     length = fn.end_lineno - fn.lineno + 1  # nested functions included
     assert length < MAX_MAKE_TRAIN_LINES, f"make_train is {length} lines"
+
+
+def test_every_test_the_fault_table_names_exists():
+    """tests/README.md's fault table names a test per row (`tests/x.py::name`, further ones of the same file as
+    `::name`): each must be a test function of that file, so a renamed or removed test cannot leave a row unproven."""
+    import re
+
+    missing, named = [], 0
+    for line in (REPO / "tests" / "README.md").read_text().splitlines():
+        path = None
+        for m in re.finditer(r"(tests/[\w/]+\.py)?::(\w+)", line):
+            path = m.group(1) or path
+            if path is None:
+                continue
+            tree = ast.parse((REPO / path).read_text())
+            defined = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
+            named += 1
+            if m.group(2) not in defined:
+                missing.append(f"{path}::{m.group(2)}")
+    assert named > 50 and not missing, missing

@@ -6,6 +6,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import platform
 import subprocess
 import sys
 from datetime import UTC, datetime, timedelta
@@ -52,7 +53,12 @@ def test_report_writes_provenance(project):
     before = datetime.now(UTC).replace(microsecond=0)
     report.run(project / "results")
     record = json.loads((project / "results" / "provenance.json").read_text())
-    assert set(record) == {"commit", "dirty", "params_digest", "dvc_lock_digest", "date"}
+    assert set(record) == {"commit", "dirty", "params_digest", "dvc_lock_digest", "date", "host"}
+    # The machine: XLA compiles for its CPU, so it is part of what made the numbers.
+    import jax
+
+    assert record["host"]["jax"] == jax.__version__ and record["host"]["machine"] == platform.machine()
+    assert record["host"]["cpu"] and record["host"]["xla_flags"] == os.environ.get("XLA_FLAGS")
     assert record["commit"] == git(project, "rev-parse", "HEAD").strip()
     assert record["dirty"] is False
     assert record["params_digest"] == hashlib.sha256(PARAMS).hexdigest()

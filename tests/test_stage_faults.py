@@ -181,9 +181,13 @@ def test_evil_checkpoints_are_removed_only_once_the_outputs_are_in_place(world, 
     resumed = []
     monkeypatch.setitem(methods.METHODS, "evil", fake_evil(log=resumed))
     online.run("gridworld-evil", cfg)
-    assert resumed == [4, 4]  # both seeds resumed from their kept checkpoints
-    assert not any(c.exists() for c in ckpts)
+    # Seed 1 resumed from its checkpoint; seed 0 had finished, so its result and files were kept whole
+    # (pipeline.resumable) and it did not run again.
+    assert resumed == [4]
+    assert not any(c.exists() for c in ckpts) and not any(Path("checkpoints/tasks").rglob("*.npz"))
     assert set(load_json("results/online/gridworld-evil/metrics.json")) == {"seed0", "seed1"}
+    for seed in (0, 1):
+        assert json.loads(Path(f"data/online/gridworld-evil/seed{seed}/reward.json").read_text()) == [6.0, 6.0]
 
 
 def test_a_foreign_evil_checkpoint_is_discarded_with_a_message_and_the_seed_starts_afresh(

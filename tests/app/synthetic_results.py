@@ -405,6 +405,14 @@ PROVENANCE = {
     "params_digest": "ab" * 32,
     "dvc_lock_digest": "cd" * 32,
     "date": "2026-01-02T03:04:05+00:00",
+    "host": {
+        "machine": "x86_64",
+        "cpu": "Example CPU 9000",
+        "isa": "AVX2",
+        "jax": "0.10.2",
+        "jaxlib": "0.10.2",
+        "xla_flags": None,
+    },
 }
 
 

@@ -47,6 +47,20 @@ def test_every_page_shows_commit_digest_and_date(open_app, complete_results, pag
     assert "not inside a project" in text and not warnings(at)
 
 
+def test_the_sidebar_says_which_machine_computed_the_results(open_app, complete_results):
+    text = sidebar_text(open_app(complete_results))
+    assert "Computed on Example CPU 9000 (x86_64, AVX2), jax 0.10.2" in text and "another CPU" in text
+    record = json.loads((complete_results / "provenance.json").read_text())
+    del record["host"]  # results made before the report recorded it still open
+    (complete_results / "provenance.json").write_text(json.dumps(record))
+    at = open_app(complete_results)
+    assert "Computed on an unrecorded machine" in sidebar_text(at) and not at.exception
+    record["host"] = ["not", "a", "mapping"]
+    (complete_results / "provenance.json").write_text(json.dumps(record))
+    at = open_app(complete_results)
+    assert any("'host' is not a mapping" in e.value for e in at.sidebar.error), [e.value for e in at.sidebar.error]
+
+
 def test_fresh_results_in_a_project_warn_of_nothing(open_app, complete_results):
     in_project(complete_results)
     at = open_app(complete_results)
