@@ -26,7 +26,12 @@ stages:
         - evil/evaluate.py
         - evil/oracles.py
         - evil/recovery.py
-        - evil/envs
+        - evil/envs/__init__.py
+        - evil/envs/registry.py
+        - evil/envs/cartpole.py
+        - evil/envs/gridworld.py
+        - evil/envs/pointmass.py
+        - evil/envs/reacher.py
       params:
         - scale
         - seeds
@@ -88,7 +93,12 @@ stages:
         - evil/demos.py
         - evil/evaluate.py
         - evil/transfer.py
-        - evil/envs
+        - evil/envs/__init__.py
+        - evil/envs/registry.py
+        - evil/envs/cartpole.py
+        - evil/envs/gridworld.py
+        - evil/envs/pointmass.py
+        - evil/envs/reacher.py
         - evil/runner.py
         - evil/sharding.py
         - evil/baselines
@@ -155,7 +165,12 @@ stages:
         - evil/demos.py
         - evil/evaluate.py
         - evil/transfer.py
-        - evil/envs
+        - evil/envs/__init__.py
+        - evil/envs/registry.py
+        - evil/envs/cartpole.py
+        - evil/envs/gridworld.py
+        - evil/envs/pointmass.py
+        - evil/envs/reacher.py
         - data/online/${key}
         - results/online/${key}/metrics.json
         - data/experts/${item.env}
@@ -208,7 +223,12 @@ stages:
         - evil/params.py
         - evil/schema.py
         - evil/io.py
-        - evil/envs
+        - evil/envs/__init__.py
+        - evil/envs/registry.py
+        - evil/envs/cartpole.py
+        - evil/envs/gridworld.py
+        - evil/envs/pointmass.py
+        - evil/envs/reacher.py
         - data/experts/pointmass
         - results/experts/pointmass/recovery_sets.json
       params:
@@ -262,7 +282,12 @@ stages:
         - evil/evaluate.py
         - evil/sharding.py
         - evil/baselines
-        - evil/envs
+        - evil/envs/__init__.py
+        - evil/envs/registry.py
+        - evil/envs/cartpole.py
+        - evil/envs/gridworld.py
+        - evil/envs/pointmass.py
+        - evil/envs/reacher.py
         - evil/contract.py
         - evil/config.py
         - evil/params.py
@@ -311,7 +336,12 @@ stages:
         - evil/oracles.py
         - evil/families.py
         - evil/family_judge.py
-        - evil/envs
+        - evil/envs/__init__.py
+        - evil/envs/registry.py
+        - evil/envs/cartpole.py
+        - evil/envs/gridworld.py
+        - evil/envs/pointmass.py
+        - evil/envs/reacher.py
       params:
         - scale
         - evaluation
@@ -364,7 +394,12 @@ stages:
         - evil/oracles.py
         - evil/families.py
         - evil/family_judge.py
-        - evil/envs
+        - evil/envs/__init__.py
+        - evil/envs/registry.py
+        - evil/envs/cartpole.py
+        - evil/envs/gridworld.py
+        - evil/envs/pointmass.py
+        - evil/envs/reacher.py
         - evil/rewards.py
         - evil/transfer.py
         - data/online/${key}
