@@ -35,10 +35,11 @@ import numpy as np
 from evil.demos import load_demos, policy_act_fn
 from evil.envs import make_env_from_config
 from evil.envs.learned import ModelConfig, fit_model, learned_spec, make_model, one_step_mse
-from evil.evaluate import episode_returns, normalized_return, random_act_fn
+from evil.evaluate import episode_returns, normalized_return
 from evil.params import load_config
 from evil.ppo import make_policy, make_train
 from evil.recovery import pointmass_set_params
+from evil.transfer import random_return
 
 
 def set_params(cfg, spec, name: str):
@@ -67,18 +68,28 @@ def standing_still(demos) -> float:
     return float(np.mean((obs - nxt) ** 2))
 
 
-def random_return(spec, truth, episodes: int):
-    run = jax.jit(lambda k: episode_returns(spec.env, truth, random_act_fn(spec.env, truth), k, episodes).mean())
-    return run(jax.random.PRNGKey(99))
+@functools.cache
+def _trainer(ppo, env, reward_fn, updates: int):
+    """One compiled PPO training per (env, reward): the env params are an argument, so every model of a kind (and
+    every key) shares it instead of compiling its own."""
+    train = make_train(ppo, env, reward_fn, max_updates=updates)
+    return jax.jit(lambda key, env_params: train(key, None, env_params, updates)[0].agent)
 
 
-def judged(args, spec, ppo, policy, truth, episodes, random, expert, train_spec, reward_fn, key) -> float:
+@functools.cache
+def _evaluator(ppo, env, action_dim: int, discrete: bool, episodes: int, horizon: int):
+    policy = make_policy(ppo, action_dim, discrete)
+    act = lambda agent: policy_act_fn(policy, agent)
+    run = lambda agent, env_params, key: episode_returns(env, env_params, act(agent), key, episodes, horizon)
+    return jax.jit(lambda agent, env_params, key: run(agent, env_params, key).mean())
+
+
+def judged(args, spec, ppo, truth, episodes, random, expert, train_spec, reward_fn, key) -> float:
     """Normalised true return (in `truth`) of a PPO agent trained in `train_spec` on `reward_fn`."""
-    train = make_train(ppo, train_spec.env, reward_fn, max_updates=args.updates)
-    agent = jax.jit(lambda k: train(k, None, train_spec.train_params, args.updates)[0].agent)(key)
-    act = policy_act_fn(policy, agent)
-    ret = jax.jit(lambda k: episode_returns(spec.env, truth, act, k, episodes).mean())(jax.random.PRNGKey(7))
-    return normalized_return(float(ret), random, expert)
+    agent = _trainer(ppo, train_spec.env, reward_fn, args.updates)(key, train_spec.train_params)
+    horizon = int(truth.max_steps_in_episode)
+    evaluate = _evaluator(ppo, spec.env, spec.action_dim, spec.discrete, episodes, horizon)
+    return normalized_return(float(evaluate(agent, truth, jax.random.PRNGKey(7))), random, expert)
 
 
 def main() -> None:
@@ -95,7 +106,6 @@ def main() -> None:
     spec = make_env_from_config(cfg.envs, "pointmass")
     ppo = cfg.transfer.pointmass.ppo
     episodes = cfg.evaluation.episodes
-    policy = make_policy(ppo, spec.action_dim, spec.discrete)
     radius = float(spec.train_params.goal_radius)
 
     def indicator(params, obs, action, next_obs):  # the true reward's definition, on the model's next observation
@@ -112,8 +122,8 @@ def main() -> None:
         moves = without_redraws(held)
         meta = load_demos(f"data/experts/pointmass/{name}_demos", spec=spec).meta
         expert = float(meta["expert_return"])
-        random = float(random_return(spec, truth, episodes))
-        judge = functools.partial(judged, args, spec, ppo, policy, truth, episodes, random, expert)
+        random = random_return(spec, truth, jax.random.PRNGKey(99), episodes)
+        judge = functools.partial(judged, args, spec, ppo, truth, episodes, random, expert)
         reference = [judge(true_spec, None, jax.random.PRNGKey(1000 + k)) for k in range(args.keys)]
         for data in ("n1", "n20"):
             demos = load_demos(f"data/experts/pointmass/{name}_demos" + ("_n1" if data == "n1" else ""), spec=spec)

@@ -192,12 +192,6 @@ class Untouchable(PointMass):
     def reset_env(self, *args, **kwargs):
         raise AssertionError("the true environment's reset was called")
 
-    def __eq__(self, other):
-        return type(other) is type(self)
-
-    def __hash__(self):
-        return hash(type(self))
-
 
 def test_the_learned_env_meets_the_env_contract_and_never_touches_the_true_one(covering):
     fit, _ = covering

@@ -31,12 +31,6 @@ class Scrambled(PointMass):
         obs, state, reward, term, info = super().step_env(key, state, action, params)
         return obs, state, 100.0 * jax.random.normal(jax.random.fold_in(key, 7)), term, info
 
-    def __eq__(self, other):
-        return type(other) is type(self)
-
-    def __hash__(self):
-        return hash(type(self))
-
 
 def trajectory(n=12):
     traj = rollout(
