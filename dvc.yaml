@@ -427,6 +427,73 @@ stages:
         - results/transfer_family/${key}/metrics.json:
             cache: false
 
+  offline:
+    # Offline EvIL from one Pointmass trajectory: 2a-2f (evil.offline, evil.envs.learned) and the BC baseline.
+    foreach: [2a, 2b, 2c, 2d, 2e, 2f, bc]
+    do:
+      cmd: python -m pipeline.offline ${item}
+      deps:
+        - pipeline/offline.py
+        - pipeline/common.py
+        - pipeline/resumable.py
+        - pipeline/judge.py
+        - evil/offline.py
+        - evil/envs/learned.py
+        - evil/recovery.py
+        - evil/es.py
+        - evil/strategies.py
+        - evil/runner.py
+        - evil/ppo.py
+        - evil/rewards.py
+        - evil/networks.py
+        - evil/fitness.py
+        - evil/fitness_health.py
+        - evil/distill.py
+        - evil/sharding.py
+        - evil/checkpoint.py
+        - evil/transfer.py
+        - evil/evaluate.py
+        - evil/demos.py
+        - evil/demo_checks.py
+        - evil/obs_stats.py
+        - evil/baselines/bc.py
+        - evil/contract.py
+        - evil/config.py
+        - evil/params.py
+        - evil/schema.py
+        - evil/io.py
+        - evil/envs/__init__.py
+        - evil/envs/registry.py
+        - evil/envs/cartpole.py
+        - evil/envs/gridworld.py
+        - evil/envs/pointmass.py
+        - evil/envs/reacher.py
+        - data/experts/pointmass
+        - results/experts/pointmass/metrics.json
+        - results/experts/pointmass/recovery_sets.json
+      params:
+        - scale
+        - seeds
+        - evaluation
+        - envs.pointmass
+        - offline
+        - transfer.pointmass
+        - profiles.smoke.offline
+        - profiles.smoke.evaluation
+        - profiles.smoke.transfer.pointmass
+      metrics:
+        - results/offline/${item}/metrics.json:
+            cache: false
+      outs:
+        - results/offline/${item}/summary_rows.json:
+            cache: false
+        - results/offline/${item}/rollouts.npz:
+            cache: false
+      plots:
+        - results/offline/${item}/curves.csv:
+            cache: false
+            x: step
+
   report:
     cmd: python -m pipeline.report
     deps:
@@ -470,6 +537,13 @@ stages:
       - results/transfer_family/reacher-evil/summary_rows.json
       - results/transfer_family/reacher-bc/summary_rows.json
       - results/transfer_family/reacher-airl/summary_rows.json
+      - results/offline/2a/summary_rows.json
+      - results/offline/2b/summary_rows.json
+      - results/offline/2c/summary_rows.json
+      - results/offline/2d/summary_rows.json
+      - results/offline/2e/summary_rows.json
+      - results/offline/2f/summary_rows.json
+      - results/offline/bc/summary_rows.json
     outs:
       - results/summary.json:
           cache: false

@@ -273,6 +273,36 @@ recovery:
       distill: {enabled: false}   # nothing to distil with CartPole's own reward
       ppo: {num_envs: 16, num_steps: 64, num_minibatches: 4, lr: 0.0025, anneal_lr: true}
 
+# --- offline EvIL (stages offline@<variant>: 2a-2f and bc; evil.offline, evil.envs.learned) --------------------
+# No access to the environment: every variant sees ONE expert trajectory of Pointmass (experts@pointmass's
+# <demos>_demos_n1) and learns the reward inside a learned environment (2a-2e), judged in the true Pointmass of that
+# set. `demos: no-obstacle`: the fixed-goal open arena, because one trajectory can show only one goal (the train
+# set draws a goal per episode, which no method can generalise from one of). Every value here is a prior, set
+# before any variant was judged; none was chosen on the test arena (there is none: offline is judged where the
+# demos come from). The model: benchmarks/offline_model.py measures its one-step error and its use for RL.
+offline:
+  demos: no-obstacle
+  model: {kind: vae, hidden: 64, layers: 2, latent: 2, obs_std: 0.05, beta: 1.0, steps: 2000, lr: 0.001}
+  evolved: {kind: mlp, hidden: 32, layers: 1}   # 2a-2c: ES evolves this model's weights with the reward
+  weak_fraction: 0.2      # 2e: the model fit on 20 % of the trajectory's transitions
+  mse_weight: 1.0         # 2c: + 1.0 x the evolved model's one-step error (1: the error of predicting no motion)
+  reward: {hidden: 16, layers: 1}               # 2a: r = f(||pos' - goal'||), f an MLP of the distance
+  evil:
+    strategy: open_es
+    population: 16
+    sigma: 0.03
+    lr: 0.01
+    generations: 30
+    chunk: 1              # one generation per host call: the evolved model's error is read after each
+    warm_start_every: 0
+    eval_seeds: 1
+    inner: {start: 10, every: 1000, fixed: 10, max: 10}
+    distill: {enabled: false}
+    reward: {hidden: 64, layers: 2}
+    ppo: {num_envs: 32, num_steps: 20, num_minibatches: 4, lr: 0.003, anneal_lr: false, gamma: 0.95, ent_coef: 0.0,
+          init_log_std: -0.5}
+  bc: {lr: 0.001, epochs: 200, patience: 20, batch_size: 256}
+
 # --- dynamics families (stages family@<env> and transfer_family@<env>-<method>; evil.families) ----------------
 # Every recovered reward (and BC's policy) judged over a seeded family of dynamics, not one test case. Member i of
 # the validation half comes from seed val_seed + i, of the test half from test_seed + i (disjoint ranges, checked).
@@ -317,6 +347,10 @@ profiles:
       pointmass: {num_updates: 5, seeds: 1}
       reacher: {num_updates: 5, seeds: 1}
       cartpole: {num_updates: 5, seeds: 1}
+    offline:
+      model: {steps: 50}
+      evil: {population: 4, generations: 2, chunk: 1, inner: {start: 2, fixed: 2, max: 2}}
+      bc: {epochs: 5}
     families:
       gridworld: {members: 2, num_updates: 3}
       reacher: {members: 2, num_updates: 3}

@@ -15,7 +15,10 @@ from typing import Any
 from evil.baselines.airl import AIRLConfig
 from evil.baselines.bc import BCConfig
 from evil.contract import ENVS, ONLINE_ENVS
+from evil.envs.learned import ModelConfig
+from evil.families import FamiliesConfig
 from evil.networks import ACTIVATIONS, REWARD_BASES
+from evil.offline import GoalDistanceRewardConfig
 from evil.ppo import PPOConfig
 from evil.rewards import make_learned_reward
 from evil.schema import at_least, even, one_of, positive, unit
@@ -266,69 +269,25 @@ class RecoveryConfig:
     cartpole: CartpoleRecoveryConfig = field(default_factory=CartpoleRecoveryConfig)
 
 
-# --- dynamics families (stages family@<env>, transfer_family@<env>-<method>; evil.families) ---------------------
+# --- offline EvIL (stages offline@<variant>; evil.offline, evil.envs.learned) ----------------------------------
 @dataclass(frozen=True)
-class FamilyConfig:
-    """A seeded family of dynamics and the judge that runs over it. Member i of the validation half is drawn from
-    seed `val_seed + i`, of the test half from `test_seed + i`; the two seed ranges must not overlap. The judge is
-    the transfer stage's (fresh PPO agents, `transfer.<env>.ppo` and its reward rule, `evaluation.episodes`) at its
-    own budget: `num_updates` PPO updates, `seeds` agents per member, every member in one vmapped call."""
+class OfflineConfig:
+    """Offline EvIL on Pointmass from ONE expert trajectory (the `<demos>_demos_n1` set of experts@pointmass).
 
-    members: int = at_least(16, 1)  # per half
-    val_seed: int = at_least(0, 0)
-    test_seed: int = at_least(1000, 0)
-    num_updates: int = at_least(100, 1)
-    seeds: int = at_least(1, 1)
+    `model` is the transition model variants 2d / 2e fit by supervised learning (2e on `weak_fraction` of the
+    transitions); `evolved` the one whose weights ES evolves in 2a-2c (an MLP: `evil.offline` says why);
+    `mse_weight` weighs 2c's model error in the fitness; `reward` is 2a's known structure (an MLP of the
+    agent-goal distance), every other variant uses `evil.reward`'s full reward MLP; `evil` is the ES of every
+    variant, 2f (EvIL in the true Pointmass) included; `bc` is the baseline's fit on the same trajectory."""
 
-
-@dataclass(frozen=True)
-class GridworldFamily(FamilyConfig):
-    # Walls: each member's density is drawn uniformly in [density_low, density_high] (fraction of cells walled);
-    # layouts whose free cells are not all connected are redrawn.
-    density_low: float = unit(0.1)
-    density_high: float = unit(0.4)
-
-
-@dataclass(frozen=True)
-class ReacherFamily(FamilyConfig):
-    # gymnax Reacher-misc exposes torque_scale and dt only (unit links, no damping): torque, log-uniform.
-    torque_low: float = positive(0.3)
-    torque_high: float = positive(10.0)
-
-
-@dataclass(frozen=True)
-class PointmassFamily(FamilyConfig):
-    # The obstacle: centre at polar (r, theta) about the arena centre, theta uniform, r and radius uniform in their
-    # ranges; an obstacle that would cover the goal is redrawn.
-    obstacle_r_low: float = at_least(0.2, 0.0)
-    obstacle_r_high: float = at_least(0.6, 0.0)
-    radius_low: float = positive(0.1)
-    radius_high: float = positive(0.3)
-
-
-@dataclass(frozen=True)
-class CartpoleFamily(FamilyConfig):
-    gravity_low: float = positive(4.9)
-    gravity_high: float = positive(24.5)
-    length_low: float = positive(0.25)  # half the pole's length, as gymnax's `length` (default 0.5)
-    length_high: float = positive(1.0)
-
-
-@dataclass(frozen=True)
-class FamiliesConfig:
-    gridworld: GridworldFamily = field(default_factory=GridworldFamily)
-    pointmass: PointmassFamily = field(default_factory=PointmassFamily)
-    reacher: ReacherFamily = field(default_factory=ReacherFamily)
-    cartpole: CartpoleFamily = field(default_factory=CartpoleFamily)
-
-
-# The (low, high) pairs of each family's ranges: low must be below high (evil.params checks).
-FAMILY_RANGES = {
-    "gridworld": (("density_low", "density_high"),),
-    "reacher": (("torque_low", "torque_high"),),
-    "pointmass": (("obstacle_r_low", "obstacle_r_high"), ("radius_low", "radius_high")),
-    "cartpole": (("gravity_low", "gravity_high"), ("length_low", "length_high")),
-}
+    demos: str = one_of("no-obstacle", ("train", "no-obstacle", "obstacle"))
+    model: ModelConfig = field(default_factory=ModelConfig)
+    evolved: ModelConfig = field(default_factory=lambda: ModelConfig(kind="mlp", hidden=32, layers=1))
+    weak_fraction: float = unit(0.2, strict_low=True)
+    mse_weight: float = at_least(1.0, 0.0)
+    reward: GoalDistanceRewardConfig = field(default_factory=GoalDistanceRewardConfig)
+    evil: EvilConfig = field(default_factory=EvilConfig)
+    bc: BCConfig = field(default_factory=BCConfig)
 
 
 # --- top level ------------------------------------------------------------------------------------------------
@@ -344,6 +303,7 @@ class Config:
     baselines: BaselinesConfig = field(default_factory=BaselinesConfig)
     recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
     families: FamiliesConfig = field(default_factory=FamiliesConfig)
+    offline: OfflineConfig = field(default_factory=OfflineConfig)
     # Partial overlays per scale (names: PROFILES), e.g. profiles.smoke.experts.gridworld.num_updates; `cpu` is the
     # base itself. evil.params checks every profile over the base, selected or not.
     profiles: dict[str, Any] = field(default_factory=dict)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from dataclasses import dataclass, field
 from typing import Any
 
 import jax
@@ -29,6 +30,73 @@ import numpy as np
 
 from evil.contract import FAMILIES
 from evil.envs import cartpole, gridworld
+from evil.schema import at_least, positive, unit
+
+
+# --- the families' settings (params.yaml `families.<env>`; composed into evil.config.Config) ---------------------
+@dataclass(frozen=True)
+class FamilyConfig:
+    """A seeded family of dynamics and the judge that runs over it. Member i of the validation half is drawn from
+    seed `val_seed + i`, of the test half from `test_seed + i`; the two seed ranges must not overlap. The judge is
+    the transfer stage's (fresh PPO agents, `transfer.<env>.ppo` and its reward rule, `evaluation.episodes`) at its
+    own budget: `num_updates` PPO updates, `seeds` agents per member, every member in one vmapped call."""
+
+    members: int = at_least(16, 1)  # per half
+    val_seed: int = at_least(0, 0)
+    test_seed: int = at_least(1000, 0)
+    num_updates: int = at_least(100, 1)
+    seeds: int = at_least(1, 1)
+
+
+@dataclass(frozen=True)
+class GridworldFamily(FamilyConfig):
+    # Walls: each member's density is drawn uniformly in [density_low, density_high] (fraction of cells walled);
+    # layouts whose free cells are not all connected are redrawn.
+    density_low: float = unit(0.1)
+    density_high: float = unit(0.4)
+
+
+@dataclass(frozen=True)
+class ReacherFamily(FamilyConfig):
+    # gymnax Reacher-misc exposes torque_scale and dt only (unit links, no damping): torque, log-uniform.
+    torque_low: float = positive(0.3)
+    torque_high: float = positive(10.0)
+
+
+@dataclass(frozen=True)
+class PointmassFamily(FamilyConfig):
+    # The obstacle: centre at polar (r, theta) about the arena centre, theta uniform, r and radius uniform in their
+    # ranges; an obstacle that would cover the goal is redrawn.
+    obstacle_r_low: float = at_least(0.2, 0.0)
+    obstacle_r_high: float = at_least(0.6, 0.0)
+    radius_low: float = positive(0.1)
+    radius_high: float = positive(0.3)
+
+
+@dataclass(frozen=True)
+class CartpoleFamily(FamilyConfig):
+    gravity_low: float = positive(4.9)
+    gravity_high: float = positive(24.5)
+    length_low: float = positive(0.25)  # half the pole's length, as gymnax's `length` (default 0.5)
+    length_high: float = positive(1.0)
+
+
+@dataclass(frozen=True)
+class FamiliesConfig:
+    gridworld: GridworldFamily = field(default_factory=GridworldFamily)
+    pointmass: PointmassFamily = field(default_factory=PointmassFamily)
+    reacher: ReacherFamily = field(default_factory=ReacherFamily)
+    cartpole: CartpoleFamily = field(default_factory=CartpoleFamily)
+
+
+# The (low, high) pairs of each family's ranges: low must be below high (evil.params checks).
+FAMILY_RANGES = {
+    "gridworld": (("density_low", "density_high"),),
+    "reacher": (("torque_low", "torque_high"),),
+    "pointmass": (("obstacle_r_low", "obstacle_r_high"), ("radius_low", "radius_high")),
+    "cartpole": (("gravity_low", "gravity_high"), ("length_low", "length_high")),
+}
+
 
 PARAM = {"gridworld": "wall_density", "reacher": "torque_scale", "pointmass": "obstacle_radius", "cartpole": "gravity"}
 MAX_DRAWS = 1000  # layouts redrawn per member before the family is refused (connectivity is rarely that hard)

@@ -24,7 +24,8 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
-from evil.config import FAMILY_RANGES, PROFILES, SCALES, Config
+from evil.config import PROFILES, SCALES, Config
+from evil.families import FAMILY_RANGES
 from evil.schema import ConfigError, validate
 
 __all__ = ["PROFILES", "ConfigError", "load_config"]

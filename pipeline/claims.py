@@ -426,6 +426,47 @@ CLAIMS += [
 ]
 
 
+def _offline(ev: Evidence, variant: str) -> tuple[float, float, int]:
+    """(mean, se, seeds) of an offline variant's normalised return ("bc": the baseline)."""
+    match = {"method": "bc"} if variant == "bc" else {"method": "evil", "variant": variant}
+    x = ev.values("normalized_return", stage="offline", **match)
+    return (*mean_se(x), int(np.isfinite(x).sum()))
+
+
+def _offline_claim(test, needs: tuple[str, ...]):
+    def judge(ev: Evidence):
+        stats = {v: _offline(ev, v) for v in needs}
+        missing = [v for v in needs if stats[v][2] == 0]
+        if missing:
+            return NOT_RUN, f"no offline results for {missing}: run `dvc repro offline`"
+        ok = test({v: m for v, (m, _, _) in stats.items()})
+        parts = [f"{v} {m:.3f} ± {se:.3f} (n={n})" for v, (m, se, n) in stats.items()]
+        return (HOLDS if ok else FAILS), "normalised return in the true Pointmass: " + ", ".join(parts)
+
+    return judge
+
+
+OFFLINE_LEARNED = ("2a", "2b", "2c", "2d", "2e")
+CLAIMS += [
+    Claim(
+        "offline-beats-bc",
+        "Offline EvIL (every variant 2a-2e, learned environment, one expert trajectory) reaches a higher normalised "
+        "return in the true Pointmass than behavioural cloning on the same trajectory.",
+        _offline_claim(lambda m: all(m[v] > m["bc"] for v in OFFLINE_LEARNED), (*OFFLINE_LEARNED, "bc")),
+    ),
+    Claim(
+        "offline-structure-helps",
+        "Reward structure helps offline: 2a (reward a function of the agent-goal distance) above 2b (reward MLP).",
+        _offline_claim(lambda m: m["2a"] > m["2b"], ("2a", "2b")),
+    ),
+    Claim(
+        "offline-joint-slows",
+        "A joint objective slows ES: 2c (+ the model's one-step error in the fitness) below 2b.",
+        _offline_claim(lambda m: m["2c"] < m["2b"], ("2b", "2c")),
+    ),
+]
+
+
 def judge_all(ev: Evidence) -> list[dict]:
     out = []
     for c in CLAIMS:

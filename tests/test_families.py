@@ -9,9 +9,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from evil.config import FamiliesConfig
 from evil.envs import make_env
-from evil.families import RANGE_KEYS, draw_member, make_family, member_seeds, stack
+from evil.families import RANGE_KEYS, FamiliesConfig, draw_member, make_family, member_seeds, stack
 from evil.family_judge import _trainer, evaluate_family, member_keys, reference_family, train_family
 from evil.oracles import UNREACHABLE, bfs_distances
 from evil.params import ConfigError, load_config

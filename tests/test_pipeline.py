@@ -140,3 +140,23 @@ def test_one_knob_reruns_only_the_stages_that_read_it(smoke_repo):
     finally:
         params.write_text(original)
     assert json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout) == {}
+
+
+def test_offline_stages_write_their_rows_and_the_claims_judge_them(smoke_repo):
+    """offline@2b, @2c and @bc at smoke (the stages' own CLIs): rows with no true-env steps, the models' held-out
+    error, and the one claim whose variants ran judged; the others say which variants are missing."""
+    for variant in ("2b", "2c", "bc"):
+        sh([sys.executable, "-m", "pipeline.offline", variant], smoke_repo, timeout=900)
+    sh([sys.executable, "-m", "pipeline.report"], smoke_repo)
+    rows = [r for r in json.loads((smoke_repo / "results/summary.json").read_text())["rows"] if r["stage"] == "offline"]
+    assert sorted((r["method"], r["variant"]) for r in rows) == [("bc", ""), ("evil", "2b"), ("evil", "2c")]
+    assert all(r["env_steps"] == 0 and r["env"] == "pointmass" and r["dynamics"] == "train" for r in rows)
+    assert all(np.isfinite(r["normalized_return"]) and np.isfinite(r["cross_entropy"]) for r in rows)
+    mse = {r["variant"]: r["model_heldout_mse"] for r in rows}
+    assert mse[""] is None and mse["2b"] > 0 and mse["2c"] > 0
+    curves = list(csv.DictReader((smoke_repo / "results/offline/2c/curves.csv").open()))
+    assert [c["step"] for c in curves] == ["1", "2"] and all(np.isfinite(float(c["model_demo_mse"])) for c in curves)
+    claims = {c["id"]: c for c in json.loads((smoke_repo / "results/claims.json").read_text())["claims"]}
+    assert claims["offline-joint-slows"]["verdict"] in ("holds", "does not hold")
+    assert claims["offline-beats-bc"]["verdict"] == "not run"
+    assert "'2a'" in claims["offline-beats-bc"]["evidence"] and "'2d'" in claims["offline-beats-bc"]["evidence"]

@@ -496,4 +496,7 @@ def write_synthetic_results(root: Path, seed: int = 0, with_val: bool = True, wi
     from synthetic_family import write_family_results  # it imports this module: imported here
 
     write_family_results(root, seed, with_claims=False)
+    from synthetic_offline import write_offline_results
+
+    write_offline_results(root, seed)
     return root
