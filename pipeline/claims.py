@@ -426,21 +426,24 @@ CLAIMS += [
 ]
 
 
-def _offline(ev: Evidence, variant: str) -> tuple[float, float, int]:
-    """(mean, se, seeds) of an offline variant's normalised return ("bc": the baseline)."""
+def _offline(ev: Evidence, variant: str) -> tuple[float, float, int, int]:
+    """(mean, se, seeds with a finite value, rows) of an offline variant's normalised return ("bc": the baseline)."""
     match = {"method": "bc"} if variant == "bc" else {"method": "evil", "variant": variant}
     x = ev.values("normalized_return", stage="offline", **match)
-    return (*mean_se(x), int(np.isfinite(x).sum()))
+    return (*mean_se(x), int(np.isfinite(x).sum()), len(x))
 
 
 def _offline_claim(test, needs: tuple[str, ...]):
     def judge(ev: Evidence):
         stats = {v: _offline(ev, v) for v in needs}
-        missing = [v for v in needs if stats[v][2] == 0]
+        missing = [v for v in needs if stats[v][3] == 0]
         if missing:
             return NOT_RUN, f"no offline results for {missing}: run `dvc repro offline`"
-        ok = test({v: m for v, (m, _, _) in stats.items()})
-        parts = [f"{v} {m:.3f} ± {se:.3f} (n={n})" for v, (m, se, n) in stats.items()]
+        undefined = [v for v in needs if stats[v][2] == 0]
+        if undefined:  # the set's expert scores what a random policy scores: no normalisation exists
+            return NOT_RUN, f"offline normalised return undefined for {undefined} (expert no better than random)"
+        ok = test({v: m for v, (m, _, _, _) in stats.items()})
+        parts = [f"{v} {m:.3f} ± {se:.3f} (n={n})" for v, (m, se, n, _) in stats.items()]
         return (HOLDS if ok else FAILS), "normalised return in the true Pointmass: " + ", ".join(parts)
 
     return judge

@@ -151,12 +151,17 @@ def test_offline_stages_write_their_rows_and_the_claims_judge_them(smoke_repo):
     rows = [r for r in json.loads((smoke_repo / "results/summary.json").read_text())["rows"] if r["stage"] == "offline"]
     assert sorted((r["method"], r["variant"]) for r in rows) == [("bc", ""), ("evil", "2b"), ("evil", "2c")]
     assert all(r["env_steps"] == 0 and r["env"] == "pointmass" and r["dynamics"] == "train" for r in rows)
-    assert all(np.isfinite(r["normalized_return"]) and np.isfinite(r["cross_entropy"]) for r in rows)
+    # (normalised return may be null at smoke: a 10-update expert can score what a random policy scores)
+    assert all(np.isfinite(r["return"]) and np.isfinite(r["cross_entropy"]) for r in rows)
     mse = {r["variant"]: r["model_heldout_mse"] for r in rows}
     assert mse[""] is None and mse["2b"] > 0 and mse["2c"] > 0
     curves = list(csv.DictReader((smoke_repo / "results/offline/2c/curves.csv").open()))
     assert [c["step"] for c in curves] == ["1", "2"] and all(np.isfinite(float(c["model_demo_mse"])) for c in curves)
     claims = {c["id"]: c for c in json.loads((smoke_repo / "results/claims.json").read_text())["claims"]}
-    assert claims["offline-joint-slows"]["verdict"] in ("holds", "does not hold")
+    joint = claims["offline-joint-slows"]
+    if all(r["normalized_return"] is not None for r in rows if r["variant"] in ("2b", "2c")):
+        assert joint["verdict"] in ("holds", "does not hold"), joint
+    else:  # a smoke expert can score what a random policy scores: then no normalisation exists
+        assert joint["verdict"] == "not run" and "undefined" in joint["evidence"], joint
     assert claims["offline-beats-bc"]["verdict"] == "not run"
     assert "'2a'" in claims["offline-beats-bc"]["evidence"] and "'2d'" in claims["offline-beats-bc"]["evidence"]
