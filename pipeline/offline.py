@@ -79,6 +79,23 @@ def reference(cfg: Config) -> tuple[float, float]:
     return ref
 
 
+@dataclasses.dataclass(frozen=True)
+class OfflineData:
+    """What a variant learns from and is judged against: the true spec (its train params: the set's dynamics), the
+    one trajectory, the held-out rollouts, and the set's (expert, random) returns."""
+
+    spec: object
+    demos: object
+    heldout: object
+    reference: tuple[float, float]
+
+
+def offline_data(cfg: Config) -> OfflineData:
+    """The stage's data, from experts@pointmass (`offline.demos`)."""
+    spec, demos, heldout = demo_set(cfg)
+    return OfflineData(spec, demos, heldout, reference(cfg))
+
+
 def check_config(variant: str, cfg: Config) -> None:
     ocfg = cfg.offline
     if variant in offline.EVOLVED and ocfg.evolved.kind != "mlp":
@@ -92,17 +109,18 @@ def check_config(variant: str, cfg: Config) -> None:
         )
 
 
-def _judge(cfg: Config, spec, train_spec, train_params, reward, reward_params, demos, heldout, key) -> dict:
+def _judge(cfg: Config, data: OfflineData, train_spec, train_params, reward, reward_params, key) -> dict:
     """Fresh PPO agents on the (rescaled) reward in `train_spec`/`train_params`, run in the TRUE dynamics."""
     tcfg, ppo_cfg = cfg.transfer.pointmass, judge_ppo(cfg, "pointmass")
     k_train, k_eval = jax.random.split(key)
+    spec, demos, heldout = data.spec, data.demos, data.heldout
     factor = judge_factor(reward, reward_params, demos) if tcfg.reward_rule == "true_mean_abs" else 1.0
     scaled = (reward_params, jnp.asarray(factor, jnp.float32))
     agents, _ = train_on_reward(
         train_spec, train_params, Rescaled(reward), scaled, ppo_cfg, tcfg.num_updates, k_train, tcfg.seeds
     )
     returns, ces = evaluate_agents(spec, spec.train_params, ppo_cfg, agents, k_eval, cfg.evaluation.episodes, heldout)
-    expert_r, random_r = reference(cfg)
+    expert_r, random_r = data.reference
     return {
         "return": float(returns.mean()),
         "normalized_return": normalized_return(float(returns.mean()), random_r, expert_r),
@@ -111,10 +129,10 @@ def _judge(cfg: Config, spec, train_spec, train_params, reward, reward_params, d
     }
 
 
-def _bc_seed(cfg: Config, seed: int) -> dict:
+def _bc_seed(cfg: Config, seed: int, data: OfflineData) -> dict:
     from evil.baselines import make_bc
 
-    spec, demos, heldout = demo_set(cfg)
+    spec, demos, heldout = data.spec, data.demos, data.heldout
     ppo_cfg = judge_ppo(cfg, "pointmass")
     start = time.time()
     # One trajectory: nothing to hold out, so BC's early stopping watches the trajectory's own loss.
@@ -126,7 +144,7 @@ def _bc_seed(cfg: Config, seed: int) -> dict:
     returns, ces = evaluate_agents(
         spec, spec.train_params, ppo_cfg, batch, judge_key(seed, "train"), cfg.evaluation.episodes, heldout
     )
-    expert_r, random_r = reference(cfg)
+    expert_r, random_r = data.reference
     n = int(m["epochs_run"])
     return {
         "seed": seed,
@@ -177,14 +195,16 @@ def believed_paths(model, decoder, heldout, seed: int) -> np.ndarray:
     return np.where(mask[..., None], paths, np.nan).astype(np.float32)
 
 
-def run_seed(variant: str, cfg: Config, seed: int) -> dict:
+def run_seed(variant: str, cfg: Config, seed: int, data: OfflineData | None = None) -> dict:
+    """One seed of a variant on `data` (default: the stage's, `offline_data(cfg)`)."""
     from evil.es import make_evil
     from evil.runner import train_evil
 
+    data = data or offline_data(cfg)
     if variant == "bc":
-        return _bc_seed(cfg, seed)
+        return _bc_seed(cfg, seed, data)
     ocfg = cfg.offline
-    spec, demos, heldout = demo_set(cfg)
+    spec, demos, heldout = data.spec, data.demos, data.heldout
     start = time.time()
     inside, params, model, decoder, hooks = _environment(variant, cfg, spec, demos, seed)
     ecfg = ocfg.evil if variant != "2a" else dataclasses.replace(ocfg.evil, reward=ocfg.reward)
@@ -210,9 +230,9 @@ def run_seed(variant: str, cfg: Config, seed: int) -> dict:
     genome = evil.mean_genome(state)
     final_params = evil.genome_to_env_params(genome, params) if hooks else params
     final_decoder = genome["dynamics"] if hooks else decoder
-    judge = functools.partial(_judge, cfg, spec)
-    policy = judge(inside, final_params, evil.reward, genome["reward"], demos, heldout, judge_key(seed, "train"))
-    reward_only = judge(spec, spec.train_params, evil.reward, genome["reward"], demos, heldout, judge_key(seed, "val"))
+    judge = functools.partial(_judge, cfg, data)
+    policy = judge(inside, final_params, evil.reward, genome["reward"], judge_key(seed, "train"))
+    reward_only = judge(spec, spec.train_params, evil.reward, genome["reward"], judge_key(seed, "val"))
     model_mse = None if model is None else one_step_mse(model, final_decoder, heldout, jax.random.PRNGKey(seed))
     beliefs = None if model is None else believed_paths(model, final_decoder, heldout, seed)
     n = len(hist["k"])

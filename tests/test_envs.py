@@ -215,6 +215,23 @@ def test_pointmass_reward_redraws_agent_not_goal():
     np.testing.assert_allclose(new.pos, [-0.4, -0.65], atol=1e-6)
 
 
+def test_pointmass_can_end_the_episode_on_the_goal_instead_of_redrawing():
+    env = pointmass.PointMass()
+    params = make_env("pointmass").train_params.replace(terminate_on_goal=True)
+    goal = jnp.array([-0.5, -0.5])
+    state = pointmass.EnvState(pos=jnp.array([-0.5, -0.65]), goal=goal, time=3)
+    obs, new, reward, terminated, _ = jax.jit(env.step_env)(jax.random.key(0), state, jnp.array([0.0, 1.0]), params)
+    assert float(reward) == 1.0 and bool(terminated) and bool(env.is_terminated(new, params))
+    np.testing.assert_allclose(new.pos, [-0.5, -0.55], atol=1e-6)  # the agent stays where it reached the goal
+    # gymnax resets after a terminal step; its final observation is the agent at the goal, the reward's view of it.
+    obs2, state2, reward2, term2, trunc2, info = env.step(jax.random.key(0), state, jnp.array([0.0, 1.0]), params)
+    assert bool(term2) and not bool(trunc2)
+    np.testing.assert_allclose(info["final_observation"][:2], [-0.5, -0.55], atol=1e-6)
+    assert int(state2.time) == 0
+    # Off by default: the re-draw of `test_pointmass_reward_redraws_agent_not_goal`.
+    assert not make_env("pointmass").train_params.terminate_on_goal
+
+
 def test_pointmass_goal_sampling_and_fixed_goal():
     spec = make_env("pointmass", obstacle=True)
     env = spec.env

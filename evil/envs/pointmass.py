@@ -7,7 +7,10 @@ the obstacle instead of stopping dead. If the arena clip then pushes it back ins
 obstacle overlaps the arena edge) the step is cancelled, so the point is never inside the obstacle.
 
 Reward 1.0 on every step that ends within ``goal_radius`` of the goal; the *agent* is then re-drawn at a
-random free position and the episode goes on (no termination; truncation at ``max_steps_in_episode``).
+random free position and the episode goes on (no termination; truncation at ``max_steps_in_episode``). With
+``terminate_on_goal`` the episode ends there instead: the reaching step's next observation is then the agent at
+the goal, which a reward of the next observation can pay and a learned model can predict (a re-draw is a jump to
+a random place that neither can).
 
 Observation: float32 ``[agent_x, agent_y, goal_x, goal_y]``.
 
@@ -46,6 +49,7 @@ class EnvParams(environment.EnvParams):
     obstacle_radius: float = 0.0  # <= 0: no obstacle
     step_size: float = 0.1
     goal_radius: float = 0.1
+    terminate_on_goal: bool = False  # end the episode on reaching the goal instead of re-drawing the agent
     max_steps_in_episode: int = 20
 
 
@@ -111,8 +115,9 @@ class PointMass(environment.Environment[EnvState, EnvParams]):
         pos = apply_action(params, state.pos, action)
         reached = jnp.linalg.norm(pos - state.goal) < params.goal_radius
         redrawn = sample_free_position(key, params, state.goal, params.goal_radius)
-        state = state.replace(pos=jnp.where(reached, redrawn, pos), time=state.time + 1)
-        terminated = jnp.array(False)
+        redraw = reached & ~params.terminate_on_goal
+        state = state.replace(pos=jnp.where(redraw, redrawn, pos), time=state.time + 1)
+        terminated = reached & params.terminate_on_goal
         return (
             self.get_obs(state, params),
             state,
@@ -133,7 +138,8 @@ class PointMass(environment.Environment[EnvState, EnvParams]):
         return jnp.concatenate([state.pos, state.goal]).astype(jnp.float32)
 
     def is_terminated(self, state: EnvState, params: EnvParams) -> jax.Array:
-        return jnp.array(False)
+        reached = jnp.linalg.norm(state.pos - state.goal) < params.goal_radius
+        return reached & params.terminate_on_goal
 
     @property
     def name(self) -> str:
