@@ -1,5 +1,12 @@
 # EvIL pipeline. Each stage is a thin script in pipeline/ over the core library evil/, configured by params.yaml.
 # A stage lists exactly the params it reads, so changing one knob reruns only what depends on it.
+# The ablations' common base (stage ablate): each setting runs `share` x evil.gridworld.generations (at least one,
+# so every scale profile keeps its proportions) under these overrides. Why smaller than the online stage's run
+# (40 generations, two mirrored ES starts): eleven settings x three seeds at the online size would take about two
+# hours on the 2-core cpu machine; half the generations and one start take about a third of that (README, Ablations).
+vars:
+  - ablate_base: {share: 0.5, set: "evil.gridworld.restarts.count=1"}
+
 stages:
   experts:
     # `truth`: where the truth of the environment-recovery demo sets an env's experts also make lives (pointmass's
@@ -494,12 +501,239 @@ stages:
             cache: false
             x: step
 
+  # Issue 16: the ablations (paper Fig. 4, App. D.3), each a setting of the one ES loop, never a code path. A setting
+  # is params.yaml under the ablations' common base (vars `ablate_base`: `share` x evil.gridworld.generations, so
+  # every scale profile keeps its proportions, and `set`) and its own `set` of overrides, checked by the one loader
+  # (evil.params) like any command-line override. `budget: equal`: the reference's PPO updates (generations to fit).
+  # What a setting *is* comes from its effective config (evil.ablations.roles), not from its name. `\${...}` is an
+  # OmegaConf interpolation the loader resolves under the selected profile (full = the judge's training length).
+  ablate:
+    foreach:
+      reference: {group: reference, budget: own, set: ""}
+      l1-1e-3: {group: regulariser, budget: own, set: "evil.gridworld.distill.enabled=false evil.gridworld.l1_lambda=0.001"}
+      l1-1e-2: {group: regulariser, budget: own, set: "evil.gridworld.distill.enabled=false evil.gridworld.l1_lambda=0.01"}
+      neither: {group: regulariser, budget: own, set: "evil.gridworld.distill.enabled=false"}
+      grow-every2: {group: schedule, budget: equal, set: "evil.gridworld.inner.every=2"}
+      fixed-kmax: {group: schedule, budget: equal, set: "'evil.gridworld.inner.fixed=\\${evil.gridworld.inner.max}'"}
+      full: {group: schedule, budget: equal, set: "'evil.gridworld.inner.fixed=\\${transfer.gridworld.num_updates}' 'evil.gridworld.inner.max=\\${transfer.gridworld.num_updates}'"}
+      warm-previous: {group: warm_start, budget: own, set: "evil.gridworld.warm_start_every=1"}
+      warm-w5: {group: warm_start, budget: own, set: "evil.gridworld.warm_start_every=5"}
+      warm-w10: {group: warm_start, budget: own, set: "evil.gridworld.warm_start_every=10"}
+      warm-bc: {group: warm_start, budget: own, set: "evil.gridworld.init_policy=bc"}
+    do:
+      cmd: >-
+        python -m pipeline.ablate ${key} --group ${item.group} --budget ${item.budget}
+        --share ${ablate_base.share} --base ${ablate_base.set} --set ${item.set}
+      deps:
+        - pipeline/ablate.py
+        - pipeline/common.py
+        - pipeline/judge.py
+        - pipeline/methods.py
+        - pipeline/online.py
+        - pipeline/resumable.py
+        - pipeline/reward_maps.py
+        - evil/__init__.py
+        - evil/_xla.py
+        - evil/ablations.py
+        - evil/baselines
+        - evil/checkpoint.py
+        - evil/config.py
+        - evil/contract.py
+        - evil/demo_checks.py
+        - evil/demos.py
+        - evil/distill.py
+        - evil/envs/__init__.py
+        - evil/envs/cartpole.py
+        - evil/envs/gridworld.py
+        - evil/envs/learned.py
+        - evil/envs/pointmass.py
+        - evil/envs/reacher.py
+        - evil/envs/registry.py
+        - evil/es.py
+        - evil/evaluate.py
+        - evil/families.py
+        - evil/fitness.py
+        - evil/fitness_health.py
+        - evil/io.py
+        - evil/networks.py
+        - evil/obs_stats.py
+        - evil/offline.py
+        - evil/oracles.py
+        - evil/params.py
+        - evil/ppo.py
+        - evil/rewards.py
+        - evil/runner.py
+        - evil/schema.py
+        - evil/sharding.py
+        - evil/strategies.py
+        - evil/transfer.py
+        - data/experts/gridworld
+        - results/experts/gridworld/metrics.json
+      params:
+        - scale
+        - seeds
+        - evaluation
+        - envs.gridworld
+        - transfer.gridworld
+        - evil.gridworld
+        - profiles.smoke.evil.gridworld
+        - profiles.paper.evil.gridworld
+        - profiles.smoke.evaluation
+        - profiles.smoke.transfer.gridworld
+        - profiles.paper.evaluation
+        - profiles.paper.transfer.gridworld
+      outs:
+        - data/ablate/${key}
+        - results/ablate/${key}/summary_rows.json:
+            cache: false
+      metrics:
+        - results/ablate/${key}/metrics.json:
+            cache: false
+      plots:
+        - results/ablate/${key}/curves.csv:
+            cache: false
+            x: step
+            y: cross_entropy
+
+  # Issue 16 item 3: the ES gradient's signal against k and the population, at EvIL's initial mean (train demos).
+  ablate_signal:
+    foreach: [gridworld]
+    do:
+      cmd: python -m pipeline.ablate_signal ${item} --k 1 2 4 8 --population 16 64 --pairs 4
+      deps:
+        - pipeline/ablate_signal.py
+        - pipeline/common.py
+        - pipeline/judge.py
+        - pipeline/resumable.py
+        - evil/es_signal.py
+        - evil/es.py
+        - evil/ppo.py
+        - evil/networks.py
+        - evil/rewards.py
+        - evil/fitness.py
+        - evil/distill.py
+        - evil/strategies.py
+        - evil/sharding.py
+        - evil/demos.py
+        - evil/evaluate.py
+        - evil/obs_stats.py
+        - evil/baselines
+        - evil/config.py
+        - evil/params.py
+        - evil/schema.py
+        - evil/io.py
+        - evil/envs/__init__.py
+        - evil/envs/registry.py
+        - evil/envs/gridworld.py
+        - data/experts/${item}
+      params:
+        - seeds
+        - envs.${item}
+        - evil.${item}
+        - scale
+        - profiles.smoke.evil.${item}
+        - profiles.paper.evil.${item}
+      metrics:
+        - results/ablate_signal/${item}/metrics.json:
+            cache: false
+      outs:
+        - results/ablate_signal/${item}/signal.csv:
+            cache: false
+
+  # Issue 16 item 5: an evolved potential Phi(s) that makes a recovered reward faster to learn (fitness: the area
+  # under r's OWN learning curve, never the true reward). EvIL's reward is the ablations' reference run's, AIRL's the
+  # online stage's (pipeline.shaping.SOURCES). The search is smaller than the reported runs: 8 members, 4
+  # generations, curves of a third of the judge's updates; the reported agents train the judge's whole length.
+  shaping:
+    foreach:
+      gridworld-evil: {source: data/ablate/reference}
+      gridworld-airl: {source: data/online/gridworld-airl}
+    do:
+      cmd: python -m pipeline.shaping ${key} --generations 4 --population 8 --search-share 0.34
+      deps:
+        - pipeline/__init__.py
+        - pipeline/shaping.py
+        - pipeline/common.py
+        - pipeline/judge.py
+        - pipeline/methods.py
+        - pipeline/online.py
+        - pipeline/resumable.py
+        - pipeline/reward_maps.py
+        - evil/__init__.py
+        - evil/_xla.py
+        - evil/baselines/__init__.py
+        - evil/baselines/airl.py
+        - evil/baselines/bc.py
+        - evil/checkpoint.py
+        - evil/config.py
+        - evil/contract.py
+        - evil/demo_checks.py
+        - evil/demos.py
+        - evil/distill.py
+        - evil/envs/__init__.py
+        - evil/envs/cartpole.py
+        - evil/envs/gridworld.py
+        - evil/envs/learned.py
+        - evil/envs/pointmass.py
+        - evil/envs/reacher.py
+        - evil/envs/registry.py
+        - evil/es.py
+        - evil/evaluate.py
+        - evil/families.py
+        - evil/fitness.py
+        - evil/fitness_health.py
+        - evil/io.py
+        - evil/networks.py
+        - evil/obs_stats.py
+        - evil/offline.py
+        - evil/oracles.py
+        - evil/params.py
+        - evil/ppo.py
+        - evil/rewards.py
+        - evil/runner.py
+        - evil/schema.py
+        - evil/shaping.py
+        - evil/sharding.py
+        - evil/strategies.py
+        - evil/transfer.py
+        - ${item.source}
+        - data/experts/gridworld
+        - results/experts/gridworld/metrics.json
+      params:
+        - scale
+        - seeds
+        - evaluation
+        - envs.gridworld
+        - transfer.gridworld
+        - evil.gridworld.population
+        - profiles.smoke.seeds
+        - profiles.smoke.evaluation
+        - profiles.smoke.transfer.gridworld
+        - profiles.smoke.evil.gridworld.population
+        - profiles.paper.evaluation
+        - profiles.paper.transfer.gridworld
+        - profiles.paper.evil.gridworld.population
+      outs:
+        - results/shaping/${key}/summary_rows.json:
+            cache: false
+      metrics:
+        - results/shaping/${key}/metrics.json:
+            cache: false
+      plots:
+        - results/shaping/${key}/curves.csv:
+            cache: false
+            x: env_steps
+            y: normalized_return
+
   report:
     cmd: python -m pipeline.report
     deps:
       - params.yaml  # its digest is recorded in results/provenance.json
       - pipeline/report.py
       - pipeline/claims.py
+      - pipeline/claim_kit.py
+      - pipeline/claims_ablate.py
+      - pipeline/claims_shaping.py
       - evil/contract.py
       - results/experts/gridworld/summary_rows.json
       - results/experts/pointmass/summary_rows.json
@@ -544,6 +778,46 @@ stages:
       - results/offline/2e/summary_rows.json
       - results/offline/2f/summary_rows.json
       - results/offline/bc/summary_rows.json
+      - results/ablate/reference/summary_rows.json
+      - results/ablate/reference/metrics.json
+      - results/ablate/reference/curves.csv
+      - results/ablate/l1-1e-3/summary_rows.json
+      - results/ablate/l1-1e-3/metrics.json
+      - results/ablate/l1-1e-3/curves.csv
+      - results/ablate/l1-1e-2/summary_rows.json
+      - results/ablate/l1-1e-2/metrics.json
+      - results/ablate/l1-1e-2/curves.csv
+      - results/ablate/neither/summary_rows.json
+      - results/ablate/neither/metrics.json
+      - results/ablate/neither/curves.csv
+      - results/ablate/grow-every2/summary_rows.json
+      - results/ablate/grow-every2/metrics.json
+      - results/ablate/grow-every2/curves.csv
+      - results/ablate/fixed-kmax/summary_rows.json
+      - results/ablate/fixed-kmax/metrics.json
+      - results/ablate/fixed-kmax/curves.csv
+      - results/ablate/full/summary_rows.json
+      - results/ablate/full/metrics.json
+      - results/ablate/full/curves.csv
+      - results/ablate/warm-previous/summary_rows.json
+      - results/ablate/warm-previous/metrics.json
+      - results/ablate/warm-previous/curves.csv
+      - results/ablate/warm-w5/summary_rows.json
+      - results/ablate/warm-w5/metrics.json
+      - results/ablate/warm-w5/curves.csv
+      - results/ablate/warm-w10/summary_rows.json
+      - results/ablate/warm-w10/metrics.json
+      - results/ablate/warm-w10/curves.csv
+      - results/ablate/warm-bc/summary_rows.json
+      - results/ablate/warm-bc/metrics.json
+      - results/ablate/warm-bc/curves.csv
+      - results/ablate_signal/gridworld/metrics.json
+      - results/shaping/gridworld-evil/summary_rows.json
+      - results/shaping/gridworld-evil/metrics.json
+      - results/shaping/gridworld-evil/curves.csv
+      - results/shaping/gridworld-airl/summary_rows.json
+      - results/shaping/gridworld-airl/metrics.json
+      - results/shaping/gridworld-airl/curves.csv
     outs:
       - results/summary.json:
           cache: false

@@ -51,6 +51,9 @@ evil, airl
 ``underspecified/{obstacle,no-obstacle}/`` and ``gravity/cartpole/`` (``dvc repro underspecified@obstacle`` ...)
     the environment-recovery stages' ``recovered.json``, ``trajectory.csv`` and (Point mass) ``arena.npz``: read
     and checked by ``app.recovery_files``, whose docstring gives their format.
+``ablate/<setting>/``, ``ablate_signal/gridworld/`` and ``shaping/<target>/`` (``dvc repro ablate``, ``dvc repro
+ablate_signal@gridworld``, ``dvc repro shaping``)
+    the ablation and shaping stages' ``metrics.json`` and CSVs: read and checked by ``app.ablate_files``.
 ``provenance.json`` (``dvc repro report``)
     the commit, ``params.yaml`` digest and date the results came from: read by ``app.provenance`` (the sidebar).
 

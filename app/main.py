@@ -31,6 +31,7 @@ PAGES = [
     st.Page("views/recovery.py", title="Environment recovery", icon=":material/travel_explore:"),
     st.Page("views/family.py", title="Transfer over families", icon=":material/stacks:"),
     st.Page("views/offline.py", title="Offline variants", icon=":material/cloud_off:"),
+    st.Page("views/ablations.py", title="Ablations", icon=":material/science:"),
     st.Page("views/sweeps.py", title="Sweeps", icon=":material/tune:"),
 ]
 

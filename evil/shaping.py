@@ -4,9 +4,14 @@ item 2, a non-differentiable objective; issue 16 item 5).
 Given a recovered reward r (EvIL's or AIRL's), ES searches a potential Φ(s), an MLP of the observation, and agents
 learn from the shaped reward ``r'(s, a, s') = r(s, a, s') + γ Φ(s') − Φ(s)`` (`ShapedReward`). Potential-based
 shaping leaves the optimal policies of every MDP unchanged (Ng, Harada and Russell, 1999), so the search may only
-change how *fast* r is learned, never *what* is learned. One exception, stated plainly: the reward function sees
-no termination flag, so at a true terminal state Φ(s') is not zeroed. In an env that terminates, Φ of the terminal
-states acts as a terminal bonus; Ng et al.'s guarantee holds exactly where Φ is constant over terminal states.
+change how *fast* r is learned, never *what* is learned — provided Φ is 0 at terminal states: with γ < 1 any
+other terminal value acts as a terminal bonus γΦ(s_T) that can change the optimal policy. A reward function sees no
+termination flag, so `ShapedReward` takes the env's `terminal` predicate of the next observation (`terminal_of(spec)`)
+and uses Φ(s') = 0 where it holds. Truncation (the time limit) is no terminal state: Φ(s') stays, as the agent's
+critic bootstraps there. `terminal_of` knows Gridworld (terminal once goal 2's channel is cleared: both goals found)
+and Reacher (never terminates); for other envs it returns None (terminal states not recognisable from the
+observation alone: Pointmass's `terminate_on_goal` and CartPole's thresholds live in their EnvParams), and the
+guarantee then holds only if the env never terminates or Φ is 0 over its terminal states.
 
 The fitness of a potential is the area under the learning curve of a fresh agent trained on r' (`learning_curve`:
 PPO continued chunk by chunk, the agent scored after every chunk; the area is the mean score). What scores the
@@ -31,6 +36,7 @@ import jax.numpy as jnp
 from jax.flatten_util import ravel_pytree
 
 from evil.demos import Demonstrations, policy_act_fn, rollout
+from evil.envs import gridworld
 from evil.evaluate import cross_entropy
 from evil.networks import ACTIVATIONS, activation_fn, orthogonal
 from evil.ppo import PPOConfig, make_policy, make_train
@@ -71,22 +77,48 @@ class PotentialNet(nn.Module):
 
 
 @dataclass(frozen=True)
+class GridworldTerminal:
+    """Gridworld's terminal predicate of an observation: goal 2's channel is cleared (both goals found)."""
+
+    def __call__(self, obs):
+        return jnp.max(obs.reshape(-1, gridworld.NUM_CHANNELS)[:, gridworld.GOAL2]) < 0.5
+
+
+def never_terminal(obs):
+    """The predicate of an env that never terminates (only truncates)."""
+    return jnp.zeros((), bool)
+
+
+def terminal_of(spec):
+    """`spec`'s terminal predicate of a next observation (obs -> bool, hashable), or None where it is not known from
+    the observation alone (see the module docstring)."""
+    return {"gridworld": GridworldTerminal(), "reacher": never_terminal}.get(getattr(spec, "name", None))
+
+
+@dataclass(frozen=True)
 class ShapedReward:
-    """r' = r + γΦ(s') − Φ(s), with params ``(reward_params, potential_params)``: a `reward_fn` for `make_train`."""
+    """r' = r + γΦ(s') − Φ(s), with params ``(reward_params, potential_params)``: a `reward_fn` for `make_train`.
+
+    Φ(s') is 0 where `terminal(s')` holds (None: never zeroed)."""
 
     reward: Any  # the recovered reward: reward(params, obs, action, next_obs) -> scalar (hashable)
     potential: PotentialNet
     gamma: float
+    terminal: Any = None  # terminal(next_obs) -> bool (hashable), e.g. `terminal_of(spec)`
 
     def __call__(self, params, obs, action, next_obs):
         reward_params, phi = params
-        shaping = self.gamma * self.potential.apply(phi, next_obs) - self.potential.apply(phi, obs)
+        after = self.potential.apply(phi, next_obs)
+        if self.terminal is not None:
+            after = jnp.where(self.terminal(next_obs), 0.0, after)
+        shaping = self.gamma * after - self.potential.apply(phi, obs)
         return self.reward(reward_params, obs, action, next_obs) + shaping
 
 
-def make_shaped(reward, cfg: ShapingConfig, ppo: PPOConfig) -> ShapedReward:
-    """The shaped reward of `reward` with `cfg`'s potential network, at the agents' own discount `ppo.gamma`."""
-    return ShapedReward(reward, PotentialNet(cfg.hidden, cfg.layers, cfg.activation), float(ppo.gamma))
+def make_shaped(reward, cfg: ShapingConfig, ppo: PPOConfig, terminal=None) -> ShapedReward:
+    """The shaped reward of `reward` with `cfg`'s potential network, at the agents' own discount `ppo.gamma`, Φ zeroed
+    where `terminal` (the env's predicate, `terminal_of`) holds."""
+    return ShapedReward(reward, PotentialNet(cfg.hidden, cfg.layers, cfg.activation), float(ppo.gamma), terminal)
 
 
 def learning_curve(
@@ -150,7 +182,8 @@ class ShapingSearch:
     """Open-ES over Φ's weights for one recovered reward on one env's (train) dynamics.
 
     `init(key)`, `generation(state, key) -> (state, row)` (jitted: ask, every member's learning curve from ONE
-    training key, tell; `row` = fitness per member, the ES mean's area and its curve at the same key), `mean_phi`."""
+    training key, tell; `row` = fitness per member, the ES mean's area and its curve at the same key), `mean_phi`.
+    Its shaped reward zeroes Φ at `spec`'s terminal states (`terminal_of`)."""
 
     def __init__(self, cfg: ShapingConfig, ppo: PPOConfig, spec, env_params, reward, reward_params=None, demos=None):
         if cfg.measure not in FITNESS_MEASURES:
@@ -159,7 +192,7 @@ class ShapingSearch:
             raise ValueError("shaping fitness 'cross_entropy' needs the expert's demos")
         self.cfg, self.ppo, self.spec, self.env_params = cfg, ppo, spec, env_params
         self.reward_params, self.demos = reward_params, demos
-        self.shaped = make_shaped(reward, cfg, ppo)
+        self.shaped = make_shaped(reward, cfg, ppo, terminal_of(spec))  # Φ = 0 at the env's terminal states
         phi0 = self.shaped.potential.init(jax.random.PRNGKey(0), jnp.zeros(spec.obs_dim))
         flat, self.unravel = ravel_pytree(phi0)
         self.phi0 = phi0

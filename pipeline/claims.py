@@ -1,4 +1,4 @@
-"""The paper's claims, each judged from the pipeline's own results.
+"""The paper's claims, each judged from the pipeline's own results (`mean_se`: pipeline.claim_kit).
 
 A claim is an id, a sentence, and a judge: `judge(ev) -> (verdict, evidence)` with verdict "holds",
 "does not hold" or "not run" (when the stages that produce its evidence have not run). Issues that produce
@@ -16,6 +16,9 @@ import numpy as np
 
 from evil.contract import FAILS, HOLDS, NOT_RUN
 from evil.io import FileFormatError, load_json
+from pipeline.claim_kit import mean_se
+from pipeline.claims_ablate import ABLATE_CLAIMS
+from pipeline.claims_shaping import SHAPING_CLAIMS
 
 
 @dataclass
@@ -35,13 +38,6 @@ class Evidence:
     def values(self, key: str, **match) -> np.ndarray:
         vals = [r.get(key) for r in self.rows if all(r.get(k) == v for k, v in match.items())]
         return np.array([np.nan if v is None else v for v in vals], dtype=float)
-
-
-def mean_se(x: np.ndarray) -> tuple[float, float]:
-    x = x[np.isfinite(x)]
-    if len(x) == 0:
-        return float("nan"), float("nan")
-    return float(x.mean()), float(x.std(ddof=1) / np.sqrt(len(x))) if len(x) > 1 else 0.0
 
 
 @dataclass(frozen=True)
@@ -468,6 +464,10 @@ CLAIMS += [
         _offline_claim(lambda m: m["2c"] < m["2b"], ("2b", "2c")),
     ),
 ]
+
+
+# Issue 16's claims live beside their stages' evidence (pipeline.claims_ablate, pipeline.claims_shaping).
+CLAIMS += [Claim(*claim) for claim in ABLATE_CLAIMS + SHAPING_CLAIMS]
 
 
 def judge_all(ev: Evidence) -> list[dict]:

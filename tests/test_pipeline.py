@@ -165,3 +165,28 @@ def test_offline_stages_write_their_rows_and_the_claims_judge_them(smoke_repo):
         assert joint["verdict"] == "not run" and "undefined" in joint["evidence"], joint
     assert claims["offline-beats-bc"]["verdict"] == "not run"
     assert "'2a'" in claims["offline-beats-bc"]["evidence"] and "'2d'" in claims["offline-beats-bc"]["evidence"]
+
+
+def test_ablation_settings_run_from_dvc_yaml_and_the_claims_read_them(smoke_repo):
+    """ablate@reference and ablate@full through DVC at smoke (their commands as dvc.yaml writes them, the `\\${...}`
+    interpolation resolved under the smoke profile): rows per dynamics, roles read from the effective config, the
+    budget rule, and the growing-vs-full claim judged from them."""
+    sh(["dvc", "repro", "--no-run-cache", "--single-item", "ablate@reference", "ablate@full"], smoke_repo, timeout=1200)
+    sh([sys.executable, "-m", "pipeline.report"], smoke_repo)
+    cfg = load_config(smoke_repo / "params.yaml")
+    full = json.loads((smoke_repo / "results/ablate/full/metrics.json").read_text())
+    ref = json.loads((smoke_repo / "results/ablate/reference/metrics.json").read_text())
+    assert ref["roles"] == {"regulariser": "distill", "schedule": "growing", "warm_start": "pi0"}
+    assert full["roles"]["schedule"] == "full" and full["judge_updates"] == cfg.transfer.gridworld.num_updates
+    assert ref["generations"] == max(1, round(0.5 * cfg.evil.gridworld.generations))
+    assert full["reference_updates"] == ref["planned_updates"] and full["generations"] >= 1
+    assert full["over_budget"] == (full["planned_updates"] > ref["planned_updates"])
+    assert (smoke_repo / "data/ablate/reference/seed0/reward.json").is_file()
+    rows = [r for r in json.loads((smoke_repo / "results/summary.json").read_text())["rows"] if r["stage"] == "ablate"]
+    assert sorted({(r["variant"], r["dynamics"]) for r in rows}) == [
+        (v, d) for v in ("full", "reference") for d in ("test", "train", "val")
+    ]
+    claims = {c["id"]: c for c in json.loads((smoke_repo / "results/claims.json").read_text())["claims"]}
+    assert claims["ablate-growing-beats-full"]["verdict"] in ("holds", "does not hold")
+    assert claims["ablate-distill-beats-l1"]["verdict"] == "not run"
+    assert json.loads(sh(["dvc", "status", "--json", "ablate@reference", "ablate@full"], smoke_repo).stdout) == {}

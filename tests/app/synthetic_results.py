@@ -499,4 +499,7 @@ def write_synthetic_results(root: Path, seed: int = 0, with_val: bool = True, wi
     from synthetic_offline import write_offline_results
 
     write_offline_results(root, seed)
+    from synthetic_ablate import write_ablate_results
+
+    write_ablate_results(root, seed, with_val)
     return root
