@@ -1,11 +1,13 @@
 # EvIL pipeline. Each stage is a thin script in pipeline/ over the core library evil/, configured by params.yaml.
 # A stage lists exactly the params it reads, so changing one knob reruns only what depends on it.
 # The ablations' common base (stage ablate): each setting runs `share` x evil.gridworld.generations (at least one,
-# so every scale profile keeps its proportions) under these overrides. Why smaller than the online stage's run
-# (40 generations, two mirrored ES starts): eleven settings x three seeds at the online size would take about two
-# hours on the 2-core cpu machine; half the generations and one start take about a third of that (README, Ablations).
+# so every scale profile keeps its proportions) under these overrides: the online stage's EvIL at half its length,
+# its two mirrored ES starts selected at half its generation (5 of 20, over the last 3). Why smaller than the online
+# run (40 generations): eleven settings x three seeds at the online size would take about five hours on the 2-core
+# cpu machine. One start (restarts.count=1) was tried first: one reference seed in three settled on the wrong side
+# of the reward's sign, the failure the mirrored start exists for, and the reference lost to R = 0 (README, Ablations).
 vars:
-  - ablate_base: {share: 0.5, set: "evil.gridworld.restarts.count=1"}
+  - ablate_base: {share: 0.5, set: "evil.gridworld.restarts.select_at=5 evil.gridworld.restarts.window=3"}
 
 stages:
   experts:
@@ -515,7 +517,7 @@ stages:
       neither: {group: regulariser, budget: own, set: "evil.gridworld.distill.enabled=false"}
       grow-every2: {group: schedule, budget: equal, set: "evil.gridworld.inner.every=2"}
       fixed-kmax: {group: schedule, budget: equal, set: "'evil.gridworld.inner.fixed=\\${evil.gridworld.inner.max}'"}
-      full: {group: schedule, budget: equal, set: "'evil.gridworld.inner.fixed=\\${transfer.gridworld.num_updates}' 'evil.gridworld.inner.max=\\${transfer.gridworld.num_updates}'"}
+      full: {group: schedule, budget: equal, set: "'evil.gridworld.inner.fixed=\\${transfer.gridworld.num_updates}' 'evil.gridworld.inner.max=\\${transfer.gridworld.num_updates}' evil.gridworld.restarts.count=1"}
       warm-previous: {group: warm_start, budget: own, set: "evil.gridworld.warm_start_every=1"}
       warm-w5: {group: warm_start, budget: own, set: "evil.gridworld.warm_start_every=5"}
       warm-w10: {group: warm_start, budget: own, set: "evil.gridworld.warm_start_every=10"}
