@@ -643,12 +643,12 @@ stages:
             cache: false
 
   # Issue 16 item 5: an evolved potential Phi(s) that makes a recovered reward faster to learn (fitness: the area
-  # under r's OWN learning curve, never the true reward). EvIL's reward is the ablations' reference run's, AIRL's the
-  # online stage's (pipeline.shaping.SOURCES). The search is smaller than the reported runs: 8 members, 4
-  # generations, curves of a third of the judge's updates; the reported agents train the judge's whole length.
+  # under r's OWN learning curve, never the true reward). Both rewards are the online stage's
+  # (pipeline.shaping.SOURCES). The search is smaller than the reported runs: 8 members, 4 generations, curves of a
+  # third of the judge's updates; the reported agents train the judge's whole length.
   shaping:
     foreach:
-      gridworld-evil: {source: data/ablate/reference}
+      gridworld-evil: {source: data/online/gridworld-evil}
       gridworld-airl: {source: data/online/gridworld-airl}
     do:
       cmd: python -m pipeline.shaping ${key} --generations 4 --population 8 --search-share 0.34

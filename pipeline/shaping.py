@@ -3,7 +3,7 @@ item 5; the library is `evil.shaping`)
 
     python -m pipeline.shaping gridworld-evil [--generations 6] [--every N] [key=value ...]
 
-For every seed: the recovered reward (`SOURCES`: EvIL's from ablate@reference, AIRL's from online@gridworld-airl;
+For every seed: the recovered reward (`SOURCES`: the online stage's, online@gridworld-<method>;
 data/<stage>/<name>/seed<s>/reward), rescaled by the judge's one
 rule (`transfer.<env>.reward_rule`), gets a potential Φ evolved by `ShapingSearch` on the TRAIN dynamics with the
 judge's PPO (`transfer.<env>.ppo`): population `--population` (default `evil.<env>.population`), `--generations`
@@ -90,9 +90,11 @@ def shaping_config(run: Run, env: str) -> ShapingConfig:
     )
 
 
-# Where each target's recovered reward comes from: EvIL's is the ablations' reference run (stage ablate@reference,
-# the online config at the ablation base); AIRL's is the online stage's.
-SOURCES = {"gridworld-evil": ("ablate", "reference"), "gridworld-airl": ("online", "gridworld-airl")}
+# Where each target's recovered reward comes from: the online stage, for both methods (the same budget and the
+# rewards the online and transfer stages report). Not ablate@reference: at half the online generations its reward
+# trains agents to 0.55 normalised train return, and no agent, shaped or not, reached the 0.9 that the measure
+# (env steps to 0.9) needs (issue 16 note).
+SOURCES = {"gridworld-evil": ("online", "gridworld-evil"), "gridworld-airl": ("online", "gridworld-airl")}
 
 
 def reward_stem(target: str, seed: int):

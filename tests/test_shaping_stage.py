@@ -194,7 +194,7 @@ def smoke_cfg():
 @pytest.fixture(scope="module")
 def inputs(smoke_cfg, tmp_path_factory):
     """data/experts/gridworld (random-policy demos), results/experts/gridworld/metrics.json (test: expert 2.0) and a
-    linear reward saved where the EvIL target reads it (ablate@reference's output), for seed 0."""
+    linear reward saved where the EvIL target reads it (online@gridworld-evil's output), for seed 0."""
     root = tmp_path_factory.mktemp("shaping_inputs")
     spec = make_env_from_config(smoke_cfg.envs, "gridworld")
     base = spec.train_params
@@ -304,8 +304,8 @@ def test_shaped_and_unshaped_agents_train_from_the_same_keys(world, smoke_cfg, m
 
 
 def test_a_missing_reward_is_refused_before_any_work_naming_the_file(world, capsys):
-    (world / "data/ablate/reference/seed0/reward.json").unlink()
-    with pytest.raises(FileFormatError, match="data/ablate/reference/seed0/reward.json"):
+    (world / "data/online/gridworld-evil/seed0/reward.json").unlink()
+    with pytest.raises(FileFormatError, match="data/online/gridworld-evil/seed0/reward.json"):
         shaping.check_inputs(TARGET, load_config(REPO / "params.yaml", SMOKE))
     with pytest.raises(SystemExit) as exc:
         shaping.main([TARGET, *SMOKE, "--params", str(REPO / "params.yaml")])
