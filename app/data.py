@@ -238,11 +238,16 @@ def _mtime_ns(path: Path, command: str) -> int:
 
 # Every loader is a parser `parse(file: Path, *args)` read through `_read`, which caches on (parser, path, mtime,
 # args): a rewritten file has a new mtime, so it is re-read without a restart. 128 entries per parser.
+# Parsers are named by module and name: two modules' `_parse_curves` must never share a cache entry or a slot.
 _PARSERS: dict[str, Callable] = {}
 
 
+def _parser_name(parse: Callable) -> str:
+    return f"{parse.__module__}.{parse.__qualname__}"
+
+
 def _parser(parse: Callable) -> Callable:
-    _PARSERS[parse.__name__] = parse
+    _PARSERS[_parser_name(parse)] = parse  # a reloaded module replaces its own parsers
     return parse
 
 
@@ -253,7 +258,7 @@ def _cached(parser: str, path: str, mtime_ns: int, *args):
 
 def _read(parse: Callable, path: Path, command: str, *args):
     """``parse(path, *args)``, cached; a missing file raises ``MissingResult`` naming ``command``."""
-    return _cached(parse.__name__, str(path), _mtime_ns(path, command), *args)
+    return _cached(_parser_name(parse), str(path), _mtime_ns(path, command), *args)
 
 
 def order_key(values: pd.Series, order: tuple[str, ...]) -> pd.Series:

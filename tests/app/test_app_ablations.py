@@ -151,6 +151,19 @@ def test_damaged_and_missing_files_are_named_and_the_rest_still_shows(tmp_path, 
 # ------------------------------------------------------------------------------------------------ readers
 
 
+def test_two_modules_parsers_of_one_name_each_read_their_own_files(tmp_path):
+    """app/offline_files.py and app/ablate_files.py both define `_parse_curves`: once both are imported (as the
+    dashboard imports every page), each reader must still parse with its own (it once read the ablations' curves
+    with the offline parser: float seeds)."""
+    import importlib
+
+    offline = importlib.reload(importlib.import_module("app.offline_files"))  # registered after ablate_files
+    root = write_ablate_results(tmp_path / "results", with_val=False)
+    curves = af.load_curves("full", root)
+    assert curves["seed"].dtype == np.int64 and "null_fitness" in curves
+    assert offline._parse_curves is not af._parse_curves
+
+
 def test_readers_read_what_the_stages_write(tmp_path):
     root = write_ablate_results(tmp_path / "results", with_val=False)
     assert af.settings(root)[0] == "reference" and set(af.settings(root)) == set(SETTINGS)
