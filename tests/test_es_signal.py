@@ -77,7 +77,9 @@ def test_odd_population_is_refused(problem):
 
 
 def test_evil_fitness_is_the_population_fitness_evil_trains(bandit):  # noqa: F811
-    """The flat-genome function scores a genome exactly as EvIL's generation scores that member."""
+    """The flat-genome function scores a genome as EvIL's generation scores that member: the same genome, key and k,
+    so equal up to float rounding (two separately compiled programs; on a Zen 2 host they differed by 1 ulp, while a
+    wrong genome, key or k moves the fitness by far more than 1e-6)."""
     spec, demos = bandit
     c = cfg(population=4)
     evil = make_evil(c, spec, demos, diagnostics=False)
@@ -89,6 +91,7 @@ def test_evil_fitness_is_the_population_fitness_evil_trains(bandit):  # noqa: F8
     key = jax.random.PRNGKey(7)
     want = evil.evaluate_population(state, batch, key, jnp.asarray(2, jnp.int32))[0]
     flat = jnp.stack([flat_mean, flat_mean + 0.05])
-    np.testing.assert_array_equal(jax.jit(fitness)(key, flat), want)
+    np.testing.assert_allclose(jax.jit(fitness)(key, flat), want, rtol=1e-6, atol=0)
+    assert not np.allclose(jax.jit(fitness)(jax.random.PRNGKey(8), flat), want, rtol=1e-6, atol=0)
     s = jax.jit(lambda k: gradient_signal(fitness, flat_mean, c.sigma, k, 8))(jax.random.PRNGKey(0))
     assert all(np.isfinite(float(v)) for v in s.values()) and float(s["norm_a"]) > 0
