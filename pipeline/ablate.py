@@ -36,10 +36,9 @@ from evil.ablations import BUDGETS, GROUPS, diagnostic_updates, generations_for_
 from evil.checkpoint import CHECKPOINTS, ForeignCheckpoint, file_digest, fingerprint, remove_checkpoint
 from evil.config import Config
 from evil.envs import make_env_from_config
-from evil.fitness_health import FitnessHealthError
-from evil.io import FileFormatError, save_csv, save_json, save_reward
-from evil.params import ConfigError, load_config
-from pipeline.common import DATA, RESULTS, Progress, Staging, judged_row, write_stage_summary
+from evil.io import save_csv, save_json, save_reward
+from evil.params import load_config
+from pipeline.common import DATA, RESULTS, Progress, Staging, exit_on_bad_input, judged_row, write_stage_summary
 from pipeline.judge import judge_key, judge_reward
 from pipeline.methods import EVIL_DIAGNOSTICS, _evil_for  # the online stage's EvIL build (demos, held-out set)
 from pipeline.online import check_judge_inputs
@@ -219,14 +218,7 @@ def parse(argv=None) -> tuple[Setting, str]:
 
 def main(argv=None) -> None:
     setting, params = parse(argv)
-    try:
-        run(setting, params)
-    except FitnessHealthError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        raise SystemExit(1) from exc
-    except (FileFormatError, ConfigError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        raise SystemExit(2) from exc
+    exit_on_bad_input(run, setting, params)
 
 
 if __name__ == "__main__":

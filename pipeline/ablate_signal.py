@@ -24,9 +24,9 @@ import jax.numpy as jnp
 import numpy as np
 from jax.flatten_util import ravel_pytree
 
-from evil.io import FileFormatError, save_csv, save_json
-from evil.params import ConfigError, load_config
-from pipeline.common import DATA, RESULTS, Staging
+from evil.io import save_csv, save_json
+from evil.params import load_config
+from pipeline.common import DATA, RESULTS, Staging, exit_on_bad_input
 from pipeline.judge import demos_of
 from pipeline.resumable import TaskStore, map_resumable
 
@@ -135,11 +135,7 @@ def main(argv=None) -> None:
     bad = [n for n in args.population if n < 2 or n % 2] + [k for k in args.k if k < 1]
     if bad or args.pairs < 1:
         ap.error(f"--population: even numbers >= 2, --k: >= 1, --pairs >= 1; got {bad or args.pairs}")
-    try:
-        run(args.env, args.k, args.population, args.pairs, args.params, args.overrides)
-    except (FileFormatError, ConfigError) as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        raise SystemExit(2) from exc
+    exit_on_bad_input(run, args.env, args.k, args.population, args.pairs, args.params, args.overrides)
 
 
 if __name__ == "__main__":

@@ -43,8 +43,14 @@ def run_main(fn, stage: str, targets: Iterable[str], argv: list[str] | None = No
     """Parse, run `fn(target, cfg)`, and turn a bad input file into one clear line and exit code 2; an ES whose
     fitness carries no signal (`FitnessHealthError`, found at run time) into one line and exit code 1."""
     target, cfg = parse_args(stage, targets, argv)
+    exit_on_bad_input(fn, target, cfg)
+
+
+def exit_on_bad_input(fn, *args) -> None:
+    """`fn(*args)`, a bad input file or config turned into one line and exit code 2, an ES whose fitness carries no
+    signal into one line and exit code 1 (every stage's command line ends here)."""
     try:
-        fn(target, cfg)
+        fn(*args)
     except FitnessHealthError as exc:
         print(f"error: {exc}", file=sys.stderr)
         raise SystemExit(1) from exc
