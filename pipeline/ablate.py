@@ -1,7 +1,8 @@
 """Stage `ablate@<setting>`: one ablation setting of EvIL on Gridworld, trained and judged (issue 16; Fig. 4).
 
     python -m pipeline.ablate l1-1e-3 --group regulariser --budget own --share 0.5 \\
-        --base evil.gridworld.restarts.count=1 --set evil.gridworld.distill.enabled=false evil.gridworld.l1_lambda=1e-3
+        --base evil.gridworld.restarts.select_at=5 \\
+        --set evil.gridworld.distill.enabled=false evil.gridworld.l1_lambda=1e-3
 
 A setting is `params.yaml` as it is, under the ablations' common base (`--base` overrides and `--share`: the
 setting runs `share` × `evil.gridworld.generations`, at least one, so it follows every scale profile) and its own
@@ -15,9 +16,8 @@ reference's PPO updates (the base alone: `evil.ablations.planned_updates`); it t
 For every seed in `seeds`: EvIL trains on the train demos (checkpointed: a killed stage resumes), then the online
 stage's judge (`pipeline.judge.judge_reward`, keys `judge_key(seed, dynamics)`) trains fresh PPO agents on the
 recovered reward on the train, the validation and the test dynamics. Writes
-data/ablate/<setting>/seed<s>/reward.{msgpack,json} (the recovered reward: stage shaping@gridworld-evil starts from
-the reference's) and results/ablate/<setting>/{metrics.json, curves.csv, summary_rows.json} (rows: stage ablate,
-method evil, variant = the setting).
+data/ablate/<setting>/seed<s>/reward.{msgpack,json} (the recovered reward) and results/ablate/<setting>/{metrics.json,
+curves.csv, summary_rows.json} (rows: stage ablate, method evil, variant = the setting).
 """
 
 from __future__ import annotations
