@@ -7,10 +7,10 @@
 
 The ES population trains as one `vmap` of PPO, so every minibatch step updates every member's weights and Adam
 moments at once: W1's 16 members x 135k parameters are five 8.6 MB arrays per step, out of cache, while one
-member's are 0.5 MB. Here the epoch phase (the minibatch steps, where the optimiser traffic is) runs member by
-member under the vmap: `jax.custom_batching.custom_vmap` gives it a batching rule that is a `lax.map` over the
-members; the rollouts stay batched. An EXPERIMENT, not yet how EvIL runs: it replaces `evil.ppo._update` in this
-process only, because adopting it changes every stage's numbers in the last bits (another XLA program), so it
+member's are 0.5 MB. Here each epoch of minibatch steps (where the optimiser traffic is) runs member by member
+under the vmap: `jax.custom_batching.custom_vmap` gives it a batching rule that is a `lax.map` over the
+members; the rollouts stay batched. An EXPERIMENT, not yet how EvIL runs: it replaces `evil.ppo._update_epoch` in
+this process only, because adopting it changes every stage's numbers in the last bits (another XLA program), so it
 lands with a whole-pipeline rerun. Both programs are compiled ahead, then timed in alternation (median of
 `--repeats` after one warm-up each); the fitness of one generation from the same state is compared.
 """
@@ -22,7 +22,6 @@ import evil  # noqa: F401  (sets the safe XLA flags before jax is imported)
 # isort: on
 
 import argparse
-import functools
 import time
 from pathlib import Path
 
@@ -35,7 +34,7 @@ import evil.ppo as ppo
 from evil.es import make_evil
 
 ROOT = Path(__file__).resolve().parent.parent
-BATCHED_UPDATE = ppo._update
+BATCHED_EPOCH = ppo._update_epoch
 
 
 def member_by_member(f):
@@ -59,32 +58,10 @@ def member_by_member(f):
     return g
 
 
-def member_update(s, tx, reward_params, env_params, i, carry, value_only=False):
-    """`evil.ppo._update` with its epoch phase under `member_by_member`; everything else as there."""
-    cfg = s.cfg
-    state, metrics = carry
-    state, traj = jax.lax.scan(functools.partial(ppo._rollout_step, s, reward_params, env_params), state, None,
-                               cfg.num_steps)  # fmt: skip
-    _, last_value = s.act(state.agent, state.obs)
-    adv, target = ppo.gae(traj, last_value, cfg.gamma, cfg.gae_lambda)
-    flat = ppo.Batch(traj.obs, traj.action, traj.log_prob, traj.value, adv, target)
-    flat = jax.tree.map(lambda x: x.reshape((-1,) + x.shape[2:]), flat)
-    key, k_epochs = jax.random.split(state.key)
-    update_stats = cfg.normalize_obs and not (s.freeze_obs_stats or value_only)
-    stats = state.agent.obs_stats.update(traj.obs) if update_stats else state.agent.obs_stats
-    if update_stats:
-        dist, value = s.act(ppo.Agent(state.agent.params, stats), flat.obs)
-        flat = flat.replace(log_prob=dist.log_prob(flat.action), value=value)
-
-    def epochs(params, opt_state, stats, flat, keys):
-        step = functools.partial(ppo._update_epoch, s, tx, stats, value_only, flat)
-        return jax.lax.scan(step, (params, opt_state), keys)
-
-    keys = jax.random.split(k_epochs, cfg.update_epochs)
-    (params, opt_state), entropy = member_by_member(epochs)(state.agent.params, state.opt_state, stats, flat, keys)
-    state = state.replace(agent=ppo.Agent(params, stats), opt_state=opt_state, key=key, update=state.update + 1)
-    metrics = jax.tree.map(lambda buf, x: buf.at[i].set(x), metrics, ppo._metrics_row(s, traj, entropy, i))
-    return state, metrics
+def member_epoch(s, tx, stats, value_only, flat, carry, key):
+    """`evil.ppo._update_epoch` (one epoch of minibatch steps) under `member_by_member`; what it does is unchanged."""
+    epoch = lambda stats, flat, carry, key: BATCHED_EPOCH(s, tx, stats, value_only, flat, carry, key)
+    return member_by_member(epoch)(stats, flat, carry, key)
 
 
 def w1_evil():
@@ -107,18 +84,18 @@ def gridworld_evil():
     return lambda: make_evil(e, spec, demos, spec.train_params, heldout=heldout), generation
 
 
-def compiled(build, update) -> Generations:
-    ppo._update = update  # read when the generation is traced, i.e. while Generations lowers it
+def compiled(build, epoch) -> Generations:
+    ppo._update_epoch = epoch  # read when the generation is traced, i.e. while Generations lowers it
     try:
         return Generations(build())
     finally:
-        ppo._update = BATCHED_UPDATE
+        ppo._update_epoch = BATCHED_EPOCH
 
 
 def side_by_side(name: str, make, repeats: int, at: int | None = None) -> dict:
     build, generation = make()
     generation = generation if at is None else at
-    progs = {"batched": compiled(build, BATCHED_UPDATE), "member": compiled(build, member_update)}
+    progs = {"batched": compiled(build, BATCHED_EPOCH), "member": compiled(build, member_epoch)}
     fitness = {}
     for label, g in progs.items():  # one generation from the same state: do the two programs agree?
         g.run(generation)
