@@ -28,25 +28,34 @@ if "jax" in sys.modules:  # a plugin imported jax before the environment was set
         "jax_persistent_cache_min_compile_time_secs", float(os.environ["JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS"])
     )
 
-# The files that take longest (pytest --durations on the 2-core CPU), heaviest first: `--dist loadfile` keeps a file
-# on one worker, and xdist's own order (most tests first) started the smoke pipeline last, alone, for minutes.
+# The files that take longest (pytest --durations=0 on the 2-core CPU, cold compilation cache), heaviest first:
+# `--dist loadfile` keeps a file on one worker, and xdist's own order (most tests first) started the smoke pipeline
+# last, alone, for minutes.
 HEAVIEST_FIRST = (
     "tests/test_pipeline.py",
     "tests/app/test_app_sweeps.py",
-    "tests/test_stage_resume.py",
-    "tests/test_es.py",
-    "tests/test_transfer.py",
-    "tests/test_families.py",
-    "tests/test_ppo.py",
-    "tests/test_airl.py",
-    "tests/test_gravity.py",
-    "tests/test_recovery.py",
     "tests/app/test_app_pages.py",
-    "tests/test_stage_faults.py",
-    "tests/test_oracles.py",
+    "tests/test_es.py",
+    "tests/test_ppo.py",
+    "tests/test_stage_resume.py",
+    "tests/test_transfer.py",
+    "tests/test_recovery.py",
+    "tests/test_airl.py",
+    "tests/test_learned_env.py",
     "tests/test_sharding.py",
     "tests/test_pipeline_common.py",
-    "tests/test_entry_points.py",
+    "tests/test_gravity.py",
+    "tests/test_families.py",
+    "tests/test_shaping.py",
+    "tests/app/test_app_family.py",
+    "tests/app/test_app_overview.py",
+    "tests/app/test_app_provenance.py",
+    "tests/browser/test_screenshot.py",
+    "tests/test_bc.py",
+    "tests/test_es_signal.py",
+    "tests/test_shaping_stage.py",
+    "tests/test_stage_faults.py",
+    "tests/test_ppo_pieces.py",
 )
 
 
