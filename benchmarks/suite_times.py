@@ -55,11 +55,9 @@ def main() -> None:
     args = ap.parse_args()
     if args.log:
         return report(args.log.read_text(), args.top)
-    env = None
-    with tempfile.TemporaryDirectory() as cache:
-        if not args.warm:
-            env = {**os.environ, "JAX_COMPILATION_CACHE_DIR": cache}
-        cmd = [sys.executable, "-m", "pytest", "-q", "--durations=0", *args.pytest_args]
+    cmd = [sys.executable, "-m", "pytest", "-q", "--durations=0", *args.pytest_args]
+    with tempfile.TemporaryDirectory() as cache:  # an empty cache: a cold run, as on a fresh clone
+        env = os.environ if args.warm else {**os.environ, "JAX_COMPILATION_CACHE_DIR": cache}
         out = subprocess.run(cmd, cwd=REPO, env=env, capture_output=True, text=True)
     report(out.stdout, args.top)
     sys.exit(out.returncode)
