@@ -229,6 +229,8 @@ baselines:
 recovery:
   pointmass:          # the truths are envs.pointmass (obstacle_*, goal_x, goal_y); the demos keep the goal fixed
     reward: goal_distance   # r = -||pos - goal||, the goal a genome leaf; mlp: evil.reward's network instead
+    # (goal_distance cannot pay the reaching step, so its reward does not transfer even at the true goal; a sharp
+    # reach indicator would, but its goal leaf is not identified at this truth: benchmarks/NOTES.md, recovery_probe)
     init_goal_x: 0.0        # where the search starts (env units): the arena centre, no truth's neighbourhood
     init_goal_y: 0.0
     init_obstacle_r: 0.3
