@@ -300,7 +300,11 @@ offline:
     eval_seeds: 1
     inner: {start: 10, every: 1000, fixed: 10, max: 10}
     distill: {enabled: false}
-    reward: {hidden: 64, layers: 2}
+    # 2b-2f's reward MLP of (s, a): Pointmass pays the step that lands on the goal, and that step's next observation
+    # is the re-drawn agent, so no reward of s' can pay it (benchmarks/NOTES.md, recovery_probe). Chosen on the
+    # validation seeds 100-102 (benchmarks/offline_probe.py), never the reported 0-2: s' -> (s, a) moved 2f 0.022 ->
+    # 0.110, 2d 0.043 -> 0.077, 2b 0.042 -> 0.074, 2e 0.052 -> 0.040 (BC 0.046).
+    reward: {hidden: 64, layers: 2, state_action: true}
     ppo: {num_envs: 32, num_steps: 20, num_minibatches: 4, lr: 0.003, anneal_lr: false, gamma: 0.95, ent_coef: 0.0,
           init_log_std: -0.5}
   bc: {lr: 0.001, epochs: 200, patience: 20, batch_size: 256}

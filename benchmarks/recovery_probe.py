@@ -13,8 +13,13 @@ is reach:0.02:0.02). `--goal X Y` judges every reward at that goal leaf instead 
 
 `fitness`: the ES fitness (cross-entropy of the trained members on the demos, lower is better) of candidate
 obstacles with the goal at its truth, paired over `--keys` training keys at each k: the truth, no obstacle,
-the truth mirrored below the diagonal, an obstacle on the goal, and the search's initial one. Prints each
+the truth mirrored below the diagonal, an obstacle on the goal, and the search's initial one; with
+`--goal-scale F ...`, the obstacle at its truth and the goal leaf at F x the true goal instead. Prints each
 candidate's mean difference from the truth (positive: the truth is better) and its standard error.
+
+params.yaml overrides (dotlist) follow the probe's name, e.g. `fitness recovery.pointmass.evil.fitness=action_mse
+--k 30` or `judge envs.pointmass.goal_x=-0.1 envs.pointmass.goal_y=-0.2` (that truth's demos must exist: run
+`python -m pipeline.experts pointmass` with the same overrides in a copy of the repository).
 """
 
 # isort: off
