@@ -114,8 +114,6 @@ def judge(cfg, names, seed, goal=None):
 
 
 def fitness(cfg, reward_name, ks, keys, seed, goal_scale=()):
-    from evil.es import make_evil
-
     e = cfg.envs.pointmass
     spec, base = us._set_params(cfg, "obstacle")
     demos = us._demos(cfg, "obstacle", "demos")
@@ -123,16 +121,8 @@ def fitness(cfg, reward_name, ks, keys, seed, goal_scale=()):
     # The members' program is compiled for at most inner.max updates: room for the largest k asked for.
     inner = dataclasses.replace(ecfg.inner, max=max(max(ks), ecfg.inner.max))
     ecfg = dataclasses.replace(ecfg, reward=reward_config(reward_name, (0.0, 0.0)), inner=inner)
-    reward = ecfg.reward.build(spec)
     init = us.inits(cfg)
-    ev = make_evil(
-        ecfg,
-        spec,
-        demos,
-        base,
-        init_genome=recovery.make_pointmass_init_genome(reward, init),
-        genome_to_env_params=recovery.pointmass_genome_to_env_params,
-    )
+    ev = us.make_recovery_evil(ecfg, spec, demos, base, init)
     state = ev.init(jax.random.PRNGKey(seed))
     goal = {"goal_x": e.goal_x, "goal_y": e.goal_y}
     truth = {"obstacle_r": e.obstacle_r, "obstacle_theta": e.obstacle_theta, "obstacle_radius": e.obstacle_radius}

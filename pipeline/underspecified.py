@@ -188,16 +188,13 @@ def fitness_check(evil, state, truth_genome, num_inner, keys: int = 4) -> dict:
     }
 
 
-def run_seed(experiment: str, cfg: Config, root: Path, seed: int) -> dict:
+def make_recovery_evil(ecfg, spec, demos, base, init: dict):
+    """EvIL whose one genome is the reward (`ecfg.reward`) and the obstacle leaves, started at `init` (env units):
+    `evil.recovery`'s hooks of `evil.es`, members trained in `base` with their own obstacle."""
     from evil.es import make_evil
-    from evil.runner import train_evil
 
-    rcfg, ecfg = cfg.recovery.pointmass, evil_config(cfg)
-    spec, base = _set_params(cfg, experiment)
-    demos = _demos(cfg, experiment, "demos")
-    init, truth = inits(cfg), truths(cfg, experiment)
     reward = ecfg.reward.build(spec)
-    evil = make_evil(
+    return make_evil(
         ecfg,
         spec,
         demos,
@@ -205,6 +202,16 @@ def run_seed(experiment: str, cfg: Config, root: Path, seed: int) -> dict:
         init_genome=recovery.make_pointmass_init_genome(reward, init),
         genome_to_env_params=recovery.pointmass_genome_to_env_params,
     )
+
+
+def run_seed(experiment: str, cfg: Config, root: Path, seed: int) -> dict:
+    from evil.runner import train_evil
+
+    rcfg, ecfg = cfg.recovery.pointmass, evil_config(cfg)
+    spec, base = _set_params(cfg, experiment)
+    demos = _demos(cfg, experiment, "demos")
+    init, truth = inits(cfg), truths(cfg, experiment)
+    evil = make_recovery_evil(ecfg, spec, demos, base, init)
     observed_goal = jnp.asarray([cfg.envs.pointmass.goal_x, cfg.envs.pointmass.goal_y], jnp.float32)
     estimate_of = jax.jit(lambda g: recovery.pointmass_estimates(evil.reward, g, rcfg.reward, observed_goal, GRID))
     history: list[np.ndarray] = []
