@@ -9,7 +9,9 @@ judge's rescaling rule) in the demos' own arena (the obstacle set: the dynamics 
 the environment's own reward (the ceiling) and R = 0 (the floor), with the same keys. Normalised against that
 arena's expert and random policy (recovery_sets.json). `reach:TAU:PULL[:RADIUS]` is `evil.recovery.GoalReach` with
 its indicator's width TAU, its pull PULL and radius RADIUS (default the env's goal_radius; the stage's `goal_reach`
-is reach:0.02:0.02). `--goal X Y` judges every reward at that goal leaf instead of the truth.
+is reach:0.02:0.02). `--goal X Y` judges every reward at that goal leaf instead of the truth. `--arena transfer`
+judges in the stage's transfer arena instead (the reported one: for references beside a reported number, e.g. the
+wrong goal's or R = 0's return there, never for a choice).
 
 `fitness`: the ES fitness (cross-entropy of the trained members on the demos, lower is better) of candidate
 obstacles with the goal at its truth, paired over `--keys` training keys at each k: the truth, no obstacle,
@@ -75,11 +77,11 @@ def zero_reward(params, obs, action, next_obs):
     return jnp.zeros(())
 
 
-def judge(cfg, names, seed, goal=None):
-    spec, arena = us._set_params(cfg, "obstacle")
-    demos = us._demos(cfg, "obstacle", "demos")
-    heldout = us._demos(cfg, "obstacle", "heldout")
-    ref = load_json(RESULTS / "experts" / "pointmass" / "recovery_sets.json")["obstacle"]
+def judge(cfg, names, seed, goal=None, arena_name="obstacle"):
+    spec, arena = us._set_params(cfg, arena_name)
+    demos = us._demos(cfg, "obstacle", "demos")  # the judge's rescaling rule reads the stage's demos in either arena
+    heldout = us._demos(cfg, arena_name, "heldout")
+    ref = load_json(RESULTS / "experts" / "pointmass" / "recovery_sets.json")[arena_name]
     expert_r, random_r = float(ref["expert_return"]), float(ref["random_return"])
     tcfg, ppo_cfg = cfg.transfer.pointmass, judge_ppo(cfg, "pointmass")
     truth = {"goal_x": cfg.envs.pointmass.goal_x, "goal_y": cfg.envs.pointmass.goal_y}
@@ -177,13 +179,14 @@ def main():
     ap.add_argument("--keys", type=int, default=8)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--goal", type=float, nargs=2, default=None, help="judge: the goal leaf (default: the truth)")
+    ap.add_argument("--arena", choices=("obstacle", "transfer"), default="obstacle", help="judge: where (see above)")
     ap.add_argument("--goal-scale", type=float, nargs="*", default=[], help="fitness: goal leaves f x the true goal")
     ap.add_argument("--params", default="params.yaml")
     ap.add_argument("overrides", nargs="*", help="params overrides, e.g. recovery.pointmass.evil.fitness=action_mse")
     args = ap.parse_args()
     cfg = load_config(args.params, args.overrides)
     if args.probe == "judge":
-        judge(cfg, args.rewards, args.seed, args.goal)
+        judge(cfg, args.rewards, args.seed, args.goal, args.arena)
     else:
         fitness(cfg, args.reward, args.k, args.keys, args.seed, args.goal_scale)
 
