@@ -1,5 +1,8 @@
 # EvIL pipeline. Each stage is a thin script in pipeline/ over the core library evil/, configured by params.yaml.
 # A stage lists exactly the params it reads, so changing one knob reruns only what depends on it.
+# A stage that judges against the experts reads only their references (expert and random return per dynamics):
+# it lists those keys of results/experts/<env>/*.json as params, not the whole file, whose wall times change on
+# every rerun and would stale every judge downstream of an unchanged expert.
 # The ablations' common base (stage ablate): each setting runs `share` x evil.gridworld.generations (at least one,
 # so every scale profile keeps its proportions) under these overrides: the online stage's EvIL at half its length,
 # its two mirrored ES starts selected at half its generation (5 of 20, over the last 3). Why smaller than the online
@@ -117,7 +120,6 @@ stages:
         - evil/fitness.py
         - evil/strategies.py
         - data/experts/${item.env}
-        - results/experts/${item.env}/metrics.json
       params:
         - scale
         - seeds
@@ -131,6 +133,13 @@ stages:
         - profiles.smoke.transfer.${item.env}
         - profiles.paper.evaluation
         - profiles.paper.transfer.${item.env}
+        - results/experts/${item.env}/metrics.json:
+            - train.expert_return
+            - train.random_return
+            - val.expert_return
+            - val.random_return
+            - test.expert_return
+            - test.random_return
       outs:
         - data/online/${key}
         - results/online/${key}/summary_rows.json:
@@ -183,7 +192,6 @@ stages:
         - data/online/${key}
         - results/online/${key}/metrics.json
         - data/experts/${item.env}
-        - results/experts/${item.env}/metrics.json
       params:
         - scale
         - seeds
@@ -195,6 +203,13 @@ stages:
         - profiles.smoke.transfer.${item.env}
         - profiles.paper.evaluation
         - profiles.paper.transfer.${item.env}
+        - results/experts/${item.env}/metrics.json:
+            - train.expert_return
+            - train.random_return
+            - val.expert_return
+            - val.random_return
+            - test.expert_return
+            - test.random_return
       outs:
         - results/transfer/${key}/summary_rows.json:
             cache: false
@@ -239,7 +254,6 @@ stages:
         - evil/envs/pointmass.py
         - evil/envs/reacher.py
         - data/experts/pointmass
-        - results/experts/pointmass/recovery_sets.json
       params:
         - scale
         - seeds
@@ -250,6 +264,9 @@ stages:
         - profiles.smoke.recovery.pointmass
         - profiles.smoke.evaluation
         - profiles.smoke.transfer.pointmass
+        - results/experts/pointmass/recovery_sets.json:
+            - transfer.expert_return
+            - transfer.random_return
       outs:
         - data/underspecified/${item}
         - results/underspecified/${item}/recovered.json:
@@ -478,8 +495,6 @@ stages:
         - evil/envs/pointmass.py
         - evil/envs/reacher.py
         - data/experts/pointmass
-        - results/experts/pointmass/metrics.json
-        - results/experts/pointmass/recovery_sets.json
       params:
         - scale
         - seeds
@@ -490,6 +505,16 @@ stages:
         - profiles.smoke.offline
         - profiles.smoke.evaluation
         - profiles.smoke.transfer.pointmass
+        - results/experts/pointmass/metrics.json:
+            - train.expert_return
+            - train.random_return
+        - results/experts/pointmass/recovery_sets.json:
+            - obstacle.expert_return
+            - obstacle.random_return
+            - no-obstacle.expert_return
+            - no-obstacle.random_return
+            - transfer.expert_return
+            - transfer.random_return
       metrics:
         - results/offline/${item}/metrics.json:
             cache: false
@@ -570,7 +595,6 @@ stages:
         - evil/strategies.py
         - evil/transfer.py
         - data/experts/gridworld
-        - results/experts/gridworld/metrics.json
       params:
         - scale
         - seeds
@@ -584,6 +608,13 @@ stages:
         - profiles.smoke.transfer.gridworld
         - profiles.paper.evaluation
         - profiles.paper.transfer.gridworld
+        - results/experts/gridworld/metrics.json:
+            - train.expert_return
+            - train.random_return
+            - val.expert_return
+            - val.random_return
+            - test.expert_return
+            - test.random_return
       outs:
         - data/ablate/${key}
         - results/ablate/${key}/summary_rows.json:
@@ -700,7 +731,6 @@ stages:
         - evil/transfer.py
         - ${item.source}
         - data/experts/gridworld
-        - results/experts/gridworld/metrics.json
       params:
         - scale
         - seeds
@@ -715,6 +745,13 @@ stages:
         - profiles.paper.evaluation
         - profiles.paper.transfer.gridworld
         - profiles.paper.evil.gridworld.population
+        - results/experts/gridworld/metrics.json:
+            - train.expert_return
+            - train.random_return
+            - val.expert_return
+            - val.random_return
+            - test.expert_return
+            - test.random_return
       outs:
         - results/shaping/${key}/summary_rows.json:
             cache: false

@@ -142,6 +142,28 @@ def test_one_knob_reruns_only_the_stages_that_read_it(smoke_repo):
     assert json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout) == {}
 
 
+def test_an_expert_rerun_with_the_same_references_stales_no_judge(smoke_repo):
+    """The judges read only the experts' references (expert and random return per dynamics), and DVC tracks just
+    those keys: a new wall time in the experts' metrics (every rerun writes one) leaves them clean, a new reference
+    reruns every judge of that env."""
+    path = smoke_repo / "results/experts/gridworld/metrics.json"
+    original = path.read_text()
+    judges = {"online@gridworld-evil", "online@gridworld-bc", "transfer@gridworld-bc"}
+    try:
+        metrics = json.loads(original)
+        metrics["train"]["train_s"] += 1.0
+        path.write_text(json.dumps(metrics))
+        changed = set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout))
+        assert changed == {"experts@gridworld"}, changed
+        metrics["test"]["random_return"] += 0.5
+        path.write_text(json.dumps(metrics))
+        changed = set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout))
+        assert changed == {"experts@gridworld", *judges}, changed
+    finally:
+        path.write_text(original)
+    assert json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout) == {}
+
+
 def test_offline_stages_write_their_rows_and_the_claims_judge_them(smoke_repo):
     """offline@2b, @2c and @bc at smoke (the stages' own CLIs): rows with no true-env steps, the models' held-out
     error, and the one claim whose variants ran judged; the others say which variants are missing."""
