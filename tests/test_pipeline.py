@@ -32,6 +32,11 @@ def set_param(repo: Path, line_from: str, line_to: str) -> None:
     p.write_text(text.replace(line_from, line_to, 1))
 
 
+def stale_stages(repo: Path) -> set[str]:
+    """The stages of REPRODUCED that `dvc status` says are out of date."""
+    return set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], repo).stdout))
+
+
 @pytest.fixture(scope="module")
 def smoke_repo(tmp_path_factory) -> Path:
     repo = smoke_copy(tmp_path_factory.mktemp("smoke") / "repo")
@@ -114,32 +119,32 @@ def test_one_knob_reruns_only_the_stages_that_read_it(smoke_repo):
     original = params.read_text()
     try:
         set_param(smoke_repo, "test_gravity: 19.6", "test_gravity: 15.0")
-        changed = set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout))
+        changed = stale_stages(smoke_repo)
         assert changed == {"experts@cartpole"}, changed
         set_param(smoke_repo, "      cartpole: {num_updates: 5,", "      cartpole: {num_updates: 6,")
-        changed = set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout))
+        changed = stale_stages(smoke_repo)
         assert changed == {"experts@cartpole"}, changed
         # A BC knob touches the BC stage only, not the experts (its judge follows once the fit's outputs change).
         set_param(smoke_repo, "gridworld: {bc: {epochs: 5}", "gridworld: {bc: {epochs: 6}")
-        changed = set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout))
+        changed = stale_stages(smoke_repo)
         bc = {"online@gridworld-bc"}
         assert changed == {"experts@cartpole", *bc}, changed
         # An EvIL knob reruns EvIL on that env only: not the other EvIL env, the baselines or the experts.
         # (Whatever gridworld's sigma is: the new value goes first, the old one becomes part of the comment.)
         gridworld_evil = "  gridworld:\n    strategy: open_es\n    population: 16\n    sigma:"
         set_param(smoke_repo, gridworld_evil, gridworld_evil + " 0.077 #")
-        changed = set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout))
+        changed = stale_stages(smoke_repo)
         assert changed == {"experts@cartpole", *bc, "online@gridworld-evil"}, changed
         # A family knob reruns that env's family and its judges, nothing upstream.
         set_param(
             smoke_repo, "      gridworld: {members: 2, num_updates: 3}", "      gridworld: {members: 2, num_updates: 4}"
         )
-        changed = set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout))
+        changed = stale_stages(smoke_repo)
         family = {"family@gridworld", "transfer_family@gridworld-bc"}
         assert changed == {"experts@cartpole", *bc, "online@gridworld-evil", *family}, changed
     finally:
         params.write_text(original)
-    assert json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout) == {}
+    assert stale_stages(smoke_repo) == set()
 
 
 def test_an_expert_rerun_with_the_same_references_stales_no_judge(smoke_repo):
@@ -153,15 +158,15 @@ def test_an_expert_rerun_with_the_same_references_stales_no_judge(smoke_repo):
         metrics = json.loads(original)
         metrics["train"]["train_s"] += 1.0
         path.write_text(json.dumps(metrics))
-        changed = set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout))
+        changed = stale_stages(smoke_repo)
         assert changed == {"experts@gridworld"}, changed
         metrics["test"]["random_return"] += 0.5
         path.write_text(json.dumps(metrics))
-        changed = set(json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout))
+        changed = stale_stages(smoke_repo)
         assert changed == {"experts@gridworld", *judges}, changed
     finally:
         path.write_text(original)
-    assert json.loads(sh(["dvc", "status", "--json", *REPRODUCED], smoke_repo).stdout) == {}
+    assert stale_stages(smoke_repo) == set()
 
 
 def test_offline_stages_write_their_rows_and_the_claims_judge_them(smoke_repo):
