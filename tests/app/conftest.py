@@ -57,9 +57,12 @@ def open_app(monkeypatch: pytest.MonkeyPatch, request) -> Callable[[Path, str | 
         if page is not None and page.endswith("sweeps.py") and "EVIL_REPO" not in os.environ:
             monkeypatch.setenv("EVIL_REPO", str(request.getfixturevalue("sweep_repo")))
         # Generous timeout: the test machine's 2 cores are shared.
-        at = AppTest.from_file(str(MAIN), default_timeout=60).run()
+        at = AppTest.from_file(str(MAIN), default_timeout=60)
         if page is not None:
-            at.switch_page(page).run()
-        return at
+            # The first run lands on the page, as a deep link does: one script run instead of the default page's
+            # and then this one (every page renders the same elements either way; a real browser's deep link is
+            # tests/browser's).
+            at.switch_page(page)
+        return at.run()
 
     return _open
