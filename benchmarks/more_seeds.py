@@ -5,9 +5,10 @@ how far three seeds carry a claim, never a pipeline result.
     python benchmarks/more_seeds.py gridworld /tmp/more --seeds 11 --methods bc
 
 For each seed and method (in the order evil, airl, bc, so AIRL gets the EvIL budget of the same seed) it runs the
-pipeline's own code: `pipeline.online.run_seed` (stage `online@<env>-<method>`, train dynamics) and the method's
-`judge_saved` with `judge_key(seed, dynamics)` on the validation and test dynamics (stage `transfer`). Prints one
-JSON line per (method, seed): normalised return and cross-entropy on train, val and test, and the wall times.
+pipeline's own code: `pipeline.online.run_seed` (stage `online@<env>-<method>`, train dynamics) and
+`pipeline.transfer.transfer_seed` (stage `transfer`: the validation and test dynamics, `judge_key(seed, dynamics)`).
+Prints one JSON line per (method, seed), beside the stages' own progress lines: normalised return and cross-entropy
+on train, val and test, and the wall times.
 
 It works in DIR, never in this checkout: DIR/data/experts and DIR/results/experts link to the checkout's (the
 experts stage must have run), DIR/results/online/<env>-evil/metrics.json starts as a copy of the committed one
@@ -30,11 +31,10 @@ import shutil
 import time
 from pathlib import Path
 
-from evil.envs import make_env_from_config
+from evil.io import load_json, save_json
 from evil.params import load_config
-from pipeline.judge import judge_key
-from pipeline.methods import METHODS
 from pipeline.online import run_seed
+from pipeline.transfer import transfer_seed
 
 REPO = Path(__file__).resolve().parent.parent
 ORDER = ("evil", "airl", "bc")
@@ -56,7 +56,7 @@ def prepare(work: Path, env: str) -> Path:
         if committed.exists():
             shutil.copyfile(committed, metrics)
         else:
-            metrics.write_text("{}")
+            save_json(metrics, {})
     return metrics
 
 
@@ -72,21 +72,18 @@ def main() -> None:
     args.dir.mkdir(parents=True, exist_ok=True)
     evil_metrics = prepare(args.dir.resolve(), args.env)
     os.chdir(args.dir)  # the stages' paths (data/, results/, checkpoints/) are relative: they resolve in DIR
-    spec = make_env_from_config(cfg.envs, args.env)
     for seed in args.seeds:
         for method in (m for m in ORDER if m in args.methods):
             start = time.time()
             result = run_seed(method, args.env, cfg, Path(), seed)
             if method == "evil":
-                doc = json.loads(evil_metrics.read_text())
+                doc = load_json(evil_metrics)
                 doc[f"seed{seed}"] = {"env_steps": result.metrics["env_steps"]}
-                evil_metrics.write_text(json.dumps(doc, indent=1))
+                save_json(evil_metrics, doc)
             row = {"method": method, "seed": seed, "fit_s": round(time.time() - start),
                    "env_steps": result.metrics.get("env_steps"), "train": result.metrics["normalized_return"],
                    "train_ce": result.metrics["cross_entropy"]}  # fmt: skip
-            seed_dir = Path("data") / "online" / f"{args.env}-{method}" / f"seed{seed}"
-            for dyn in ("val", "test"):
-                judged = METHODS[method].judge_saved(cfg, spec, spec.params(dyn), dyn, seed_dir, judge_key(seed, dyn))
+            for dyn, judged in transfer_seed(f"{args.env}-{method}", cfg, seed).items():
                 row[dyn], row[f"{dyn}_ce"] = judged["normalized_return"], judged["cross_entropy"]
             row["wall_s"] = round(time.time() - start)
             print(json.dumps({k: round(v, 3) if isinstance(v, float) else v for k, v in row.items()}), flush=True)
