@@ -82,8 +82,8 @@ def main() -> None:
     folder = args.rewards or Path("data/online") / f"gridworld-{args.method}"
     for seed in args.seeds:
         reward, params, _ = load_reward(folder / f"seed{seed}" / "reward", spec=spec)
-        if reward.net.hidden or reward.state_action:
-            raise SystemExit(f"{folder}/seed{seed}/reward is not a linear state-only reward: its channels mix")
+        if reward.net.hidden or reward.state_action or reward.net.basis != "identity":
+            raise SystemExit(f"{folder}/seed{seed}/reward is not linear in the state's one-hot grid: channels mix")
         for name, channels in variants.items():
             p = zeroed(params, channels)
             for dyn in args.dynamics:
