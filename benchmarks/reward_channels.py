@@ -31,12 +31,12 @@ from pathlib import Path
 import numpy as np
 
 from evil.envs import make_env_from_config
-from evil.envs.gridworld import NUM_CHANNELS
+from evil.envs.gridworld import AGENT, GOAL1, GOAL2, NUM_CHANNELS, WALL
 from evil.io import load_reward
 from evil.params import load_config
 from pipeline.judge import judge_key, judge_reward
 
-CHANNELS = ("wall", "agent", "goal1", "goal2")  # evil.envs.gridworld's WALL, AGENT, GOAL1, GOAL2
+CHANNELS = {"wall": WALL, "agent": AGENT, "goal1": GOAL1, "goal2": GOAL2}  # name -> the env's channel index
 
 
 def first_kernel(params) -> np.ndarray:
@@ -44,19 +44,22 @@ def first_kernel(params) -> np.ndarray:
     return np.asarray(mlp["Dense_0"]["kernel"])
 
 
+def by_channel(kernel: np.ndarray) -> np.ndarray:
+    """A view of the first layer's kernel as [cell, channel, unit] (the observation is cell-major)."""
+    return kernel.reshape(-1, NUM_CHANNELS, kernel.shape[-1])
+
+
 def zeroed(params, channels: list[str]):
     """The params with the first layer's weights of `channels` set to 0 (the reward then ignores them)."""
     kernel = first_kernel(params).copy()
-    for name in channels:
-        kernel.reshape(-1, NUM_CHANNELS, kernel.shape[-1])[:, CHANNELS.index(name)] = 0.0
+    by_channel(kernel)[:, [CHANNELS[name] for name in channels]] = 0.0
     mlp = params["params"]["MLP_0"]
     return {**params, "params": {**params["params"], "MLP_0": {**mlp, "Dense_0": {**mlp["Dense_0"], "kernel": kernel}}}}
 
 
 def channel_sizes(params) -> dict[str, float]:
-    kernel = first_kernel(params)
-    per = np.abs(kernel.reshape(-1, NUM_CHANNELS, kernel.shape[-1])).mean(axis=(0, 2))
-    return {name: round(float(v), 4) for name, v in zip(CHANNELS, per, strict=True)}
+    per = np.abs(by_channel(first_kernel(params))).mean(axis=(0, 2))
+    return {name: round(float(per[index]), 4) for name, index in CHANNELS.items()}
 
 
 def parse_variant(text: str) -> list[str]:
@@ -86,9 +89,10 @@ def main() -> None:
             raise SystemExit(f"{folder}/seed{seed}/reward is not linear in the state's one-hot grid: channels mix")
         for name, channels in variants.items():
             p = zeroed(params, channels)
+            sizes = channel_sizes(p)
             for dyn in args.dynamics:
                 judged = judge_reward(cfg, spec, spec.params(dyn), dyn, reward, p, judge_key(seed, dyn))
-                row = {"seed": seed, "variant": name, "dynamics": dyn, "mean_abs_weight": channel_sizes(p),
+                row = {"seed": seed, "variant": name, "dynamics": dyn, "mean_abs_weight": sizes,
                        "normalized_return": round(judged["normalized_return"], 3),
                        "cross_entropy": round(judged["cross_entropy"], 3)}  # fmt: skip
                 print(json.dumps(row), flush=True)
