@@ -112,13 +112,17 @@ evil:
     # finishing fast and never finishing, the fitness is flat on each side (benchmarks/offset_scan.py), and one
     # start in three settled on the wrong side (see the issue note).
     restarts: {count: 2, select_at: 10, window: 5, mirror: true}
-    # 10 Adam steps per generation pull the weights the train layout never exercises (the wall channel) to zero,
-    # so a wall reads as neutral. lr CHOSEN ON THE VALIDATION LAYOUT (`python benchmarks/evil_probe.py gridworld
-    # evil.gridworld.distill.lr=<lr> --seeds <s>`, probe seeds 100-101, rule: highest mean val normalised return):
-    # 3e-4: 0.669, 0.595 (val CE 2.81, 2.51); 1e-3 (the first pass's, chosen on test): 0.467, 0.113 (3.92, 5.01);
-    # 3e-3: 0.051, 0.081 (5.90, 5.43). Below 3e-4 was not probed. Adam moves every weight ~lr per step whatever
-    # l1 is (l1 nearly inert); `optimizer: sgd` is Algorithm 1's plain gradient step, not used here.
-    distill: {enabled: true, steps: 10, lr: 0.0003, l1: 0.0001, optimizer: adam}
+    # Algorithm 1's distillation: 10 plain (sub)gradient steps of the cross-entropy + l1 |w| after each ES step.
+    # The ES's own random walk gives the weights the train layout never separates (agent, wall cells) |w| 0.05-0.13
+    # even from R = 0, and that noise is what cost the transfer; the l1 steps take it back to ~0 (|w| <= 0.003).
+    # CHOSEN ON THE VALIDATION LAYOUT (`python benchmarks/evil_probe.py gridworld <overrides> --seeds <s>`, rule:
+    # highest mean val normalised return; benchmarks/NOTES.md): sgd lr 0.1 l1 0.02, seeds 100-101: 1.00, 0.99
+    # (with the l1 kept off the biases, seeds 100-104: 0.95 +- 0.04); the previous Adam setting (lr 3e-4, l1 1e-4),
+    # seeds 100-104: 0.21 +- 0.19; Adam lr 1e-3: 0.467, 0.113 and 3e-3: 0.051, 0.081 on seeds 100-101 (Adam moves
+    # every weight ~lr per step whatever l1 is). Only l1 = 0.02 was probed with sgd. What is left is mostly the
+    # reward's level (bias ~ -0.45): a per-step penalty, which on this Gridworld (the episode ends after goal 1,
+    # then goal 2) has the true reward's optimal policy on every layout.
+    distill: {enabled: true, steps: 10, lr: 0.1, l1: 0.02, optimizer: sgd}
     # Linear in the one-hot grid (layers 0): a 2x64 tanh MLP (10.7k weights) barely moved with 16 members in 40
     # generations (train 0.69, test -0.06 on seed 0); the linear reward (101 weights): 0.86 / 0.94.
     reward: {hidden: 64, layers: 0, activation: tanh, state_action: false, init_scale: 1.0}
