@@ -90,6 +90,22 @@ def test_airl_budget_matches_simulated_steps_and_g_trains_a_fresh_ppo():
     assert np.all(np.isfinite(np.asarray(pm["mean_reward"])))
 
 
+def test_airl_g_l1_shrinks_the_transferred_reward(gridworld_oracle_demos):
+    """The `g_l1` option (EvIL's L1, for AIRL's g): the same short fit with the penalty ends with a g of a
+    much smaller L1 norm, and reports that norm per iteration; Fu et al.'s form (0) reports none."""
+    spec = make_env("gridworld")
+    demos = gridworld_oracle_demos(spec, jax.random.PRNGKey(0), 16)
+    base = dict(iterations=4, episodes_per_iter=4, ppo_updates_per_iter=1, disc_steps=25, layers=0)
+    norms = {}
+    for l1 in (0.0, 1.0):
+        cfg = AIRLConfig(**base, g_l1=l1)
+        g_params, _, m = jax.jit(make_airl(cfg, PPO, spec))(jax.random.PRNGKey(1), demos, spec.train_params)
+        norms[l1] = sum(float(jnp.abs(x).sum()) for x in jax.tree.leaves(g_params))
+        assert ("g_l1" in m) == (l1 > 0)
+    assert norms[1.0] < 0.7 * norms[0.0], norms
+    assert np.all(np.diff(np.asarray(m["g_l1"])) < 0), m["g_l1"]
+
+
 def test_terminal_flags_mark_terminations_not_truncations():
     mask = np.array([[1, 1, 0, 0], [1, 1, 1, 1], [1, 0, 0, 0]], bool)
     expected = np.array([[0, 1, 0, 0], [0, 0, 0, 0], [1, 0, 0, 0]], bool)
@@ -101,3 +117,5 @@ def test_airl_config_rejects_bad_values():
         AIRLConfig(generator_reward="log_d")
     with pytest.raises(ValueError, match="reward_scale"):
         AIRLConfig(reward_scale=-1.0)
+    with pytest.raises(ValueError, match="g_l1"):
+        AIRLConfig(g_l1=-0.1)

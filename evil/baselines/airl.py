@@ -10,7 +10,7 @@ fresh PPO for the transfer test). `h` is the shaping potential. Both are MLPs. `
 generator and is a constant for the discriminator. Loss: binary cross-entropy, expert transitions labelled 1,
 generator transitions 0, plus an R1 gradient penalty (Mescheder et al. 2018) on expert inputs:
 `gp_weight · E_expert ||∇_(s,s') f||²` — the gradient of the part of the logit that has parameters (log π has
-none), w.r.t. both observations.
+none), w.r.t. both observations — and `g_l1 · ‖g‖₁` (both 0 in Fu et al.'s form; named options).
 
 Terminals. The discriminator knows which transitions end an episode (demonstrations and generator rollouts
 both carry a mask; a step whose successor is masked out before the horizon is a true termination), so its f
@@ -50,6 +50,7 @@ import jax.numpy as jnp
 import optax
 
 from evil.demos import Demonstrations, policy_act_fn, rollout
+from evil.fitness import l1_norm
 from evil.networks import ACTIVATIONS, RewardMLP
 from evil.ppo import Agent, PPOConfig, init_agent, make_policy, make_train
 from evil.rewards import LearnedReward, make_learned_reward
@@ -73,6 +74,9 @@ class AIRLConfig:
     disc_batch_size: int = at_least(128, 1)  # expert transitions per discriminator step (and as many generator ones)
     disc_lr: float = positive(3e-3)  # discriminator Adam step size
     disc_weight_decay: float = 0.0  # AdamW decay on g and h (0 = plain Adam)
+    # L1 on g's parameters (weights and biases, as EvIL's distillation penalises its reward) added to the
+    # discriminator loss: the analogue of EvIL's L1, so that weights the data does not hold decay (0 = none).
+    g_l1: float = at_least(0.0, 0.0)
     # R1 weight on expert inputs (0 disables: Fu et al. use none; 0.1 is the named "gp" option)
     gp_weight: float = at_least(0.0, 0.0)
     hidden: int = at_least(64, 1)  # width of the g and h MLPs
@@ -143,9 +147,9 @@ def make_airl(cfg: AIRLConfig, ppo_cfg: PPOConfig, spec, horizon: int | None = N
     (env params are traced inside `fit`, so it cannot be read from them). `init` optionally warm-starts the
     generator (e.g. from BC). metrics, one entry per iteration: `policy_return` (mean true return of the
     iteration's generator rollouts, i.e. the policy *before* that iteration's PPO updates), `ppo_return` (mean
-    true return of episodes finished inside PPO), `disc_loss`, `gp`, `expert_acc` / `policy_acc` (share
-    classified correctly), `g_expert` / `g_policy` (mean g(s') on each batch), `env_steps` (cumulative).
-    `final_return` is one more rollout of the returned agent (evaluation; not counted in `env_steps`).
+    true return of episodes finished inside PPO), `disc_loss`, `gp`, `g_l1` (‖g‖₁, when on), `expert_acc` /
+    `policy_acc` (share classified correctly), `g_expert` / `g_policy` (mean g(s') on each batch), `env_steps`
+    (cumulative). `final_return` is one more rollout of the returned agent (evaluation; not counted in `env_steps`).
     """
     env = spec.env
     gamma = ppo_cfg.gamma if cfg.gamma is None else cfg.gamma
@@ -201,7 +205,11 @@ def make_airl(cfg: AIRLConfig, ppo_cfg: PPOConfig, spec, horizon: int | None = N
             expert_acc=jnp.mean(le > 0),
             policy_acc=jnp.mean(lg < 0),
         )
-        return bce + cfg.gp_weight * gp, aux
+        loss = bce + cfg.gp_weight * gp
+        if cfg.g_l1:  # traced only when on, so Fu et al.'s form compiles to the same program as before
+            aux["g_l1"] = l1_norm(disc["g"])
+            loss = loss + cfg.g_l1 * aux["g_l1"]
+        return loss, aux
 
     def sample(key, flat):
         w = flat["mask"].astype(jnp.float32)
