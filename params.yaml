@@ -137,6 +137,10 @@ evil:
     lr: 0.007
     generations: 10         # short: at this k the inner loop cannot learn Reacher (below); AIRL gets the same budget
     chunk: 5
+    # Warm starts every generation lose on validation (`python benchmarks/evil_probe.py reacher
+    # evil.reacher.warm_start_every=1 [init_policy=bc critic_warmup=5 obs_stats=demos] --seeds 100 101`): val -0.006,
+    # -0.002 (with the BC start: -0.007, 0.002) against 0.062, -0.027 without; pi0 trained on each new mean drifts
+    # from the expert (the mean's fitness 1.5-1.7 -> 8.1-13.0 by generation 10; from BC, seed 101: 0.37 -> 13.0).
     warm_start_every: 0
     l1_lambda: 0.0
     eval_seeds: 3
@@ -202,6 +206,11 @@ baselines:
       # Fu et al.'s AIRL, the reported baseline: generator on f - log pi (`generator_reward: f`), no gradient
       # penalty. Named variants: `generator_reward: g` (g - log pi), `gp_weight: 0.1` (R1 penalty).
       gp_weight: 0.0
+      # An L1 on g (`g_l1`, weights and biases, the analogue of EvIL's l1 distillation) stays 0, by validation: on
+      # validation seeds 100-101 (`benchmarks/more_seeds.py ... --methods airl`, this budget) 0.01 gave -0.20,
+      # -0.21 and 0.001 -0.18 (seed 100) against 0.755, 0.838 at 0; g's L1 139 -> 1.4-1.8 and 17.7. Not measured:
+      # f's discrimination may move into the shaping term h, from which the generator learns no task.
+      g_l1: 0.0
       hidden: 64
       # Linear g and h: the parametrisation EvIL's reward gets (a like-for-like choice, not a tuned one; the first
       # pass had also compared a 2x64 MLP on the TEST layout, which no longer counts as a reason).
