@@ -1,29 +1,20 @@
 """benchmarks/goal_horizon.py: without goal termination every episode runs to the time limit, the goals still pay
 once each, and a time penalty then gives every policy the same return (so it cannot stand in for the goals)."""
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from benchmark_script import load_benchmark
 
 from evil import oracles
 from evil.demos import rollout
 from evil.envs import gridworld, make_env
 
-SCRIPT = Path(__file__).resolve().parent.parent / "benchmarks" / "goal_horizon.py"
-
 
 @pytest.fixture(scope="module")
 def goal_horizon():
-    spec = importlib.util.spec_from_file_location("goal_horizon", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["goal_horizon"] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("goal_horizon")
 
 
 def test_no_termination_runs_to_the_limit_and_pays_each_goal_once(goal_horizon):

@@ -1,21 +1,17 @@
 """benchmarks/recovery_arena.py's copy: only the one default changes, and the copy's env really ends on the goal."""
 
-import importlib.util
 import subprocess
 import sys
-from pathlib import Path
+
+from benchmark_script import load_benchmark
 
 from evil.envs.registry import make_env
 
-SCRIPT = Path(__file__).resolve().parent.parent / "benchmarks" / "recovery_arena.py"
 PROBE = "from evil.envs.registry import make_env; print(make_env('pointmass').train_params.terminate_on_goal)"
 
 
 def load_script():
-    spec = importlib.util.spec_from_file_location("recovery_arena", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("recovery_arena")
 
 
 def test_the_terminate_copy_differs_from_the_checkout_in_the_one_default(tmp_path):

@@ -1,26 +1,17 @@
 """benchmarks/reward_channels.py: a linear Gridworld reward with some channels' weights zeroed ignores them."""
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import jax
 import numpy as np
 import pytest
+from benchmark_script import load_benchmark
 
 from evil.config import RewardNetConfig
 from evil.envs import gridworld, make_env
 
-SCRIPT = Path(__file__).resolve().parent.parent / "benchmarks" / "reward_channels.py"
-
 
 @pytest.fixture(scope="module")
 def channels():
-    spec = importlib.util.spec_from_file_location("reward_channels", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["reward_channels"] = module
-    spec.loader.exec_module(module)
-    return module
+    return load_benchmark("reward_channels")
 
 
 def obs_at(walls, agent, goal1, goal2):
