@@ -208,7 +208,7 @@ baselines:
       gp_weight: 0.0
       # An L1 on g (`g_l1`, weights and biases, the analogue of EvIL's l1 distillation) stays 0, by validation: on
       # validation seeds 100-101 (`benchmarks/more_seeds.py ... --methods airl`, this budget) 0.01 gave -0.20,
-      # -0.21 and 0.001 -0.18 (seed 100) against 0.755, 0.838 at 0; g's L1 139 -> 1.4-1.8 and 17.7. Not measured:
+      # -0.21 and 0.001 -0.18, -0.13 against 0.755, 0.838 at 0; g's L1 139 -> 1.4-1.8 and 17.7-20.1. Not measured:
       # f's discrimination may move into the shaping term h, from which the generator learns no task.
       g_l1: 0.0
       hidden: 64
