@@ -4,6 +4,7 @@ layouts with termination switched off.
     python benchmarks/goal_horizon.py                                  # EvIL's and AIRL's rewards, seeds 0-2
     python benchmarks/goal_horizon.py --methods evil --seeds 0 --dynamics train val
     python benchmarks/goal_horizon.py --methods --with-termination      # the references in the pipeline's env
+    python benchmarks/goal_horizon.py --methods --rewards neither=data/ablate/neither   # any seed<s>/reward.* folder
 
 On this Gridworld the episode ends once goal 1 and then goal 2 are found, so a constant negative reward (a time
 penalty) has the true reward's optimal policy on every layout, and stage `transfer` cannot tell it from a reward
@@ -103,14 +104,19 @@ def main() -> None:
     ap.add_argument("--dynamics", nargs="+", default=["train", "test"], choices=("train", "val", "test"))
     ap.add_argument("--params", type=Path, default=Path("params.yaml"))
     ap.add_argument("--with-termination", action="store_true", help="the pipeline's own env instead (a check)")
+    ap.add_argument("--rewards", nargs="*", default=[], metavar="NAME=DIR", help="more rewards: DIR/seed<s>/reward.*")
     args = ap.parse_args()
     cfg = load_config(args.params)
     base = make_env_from_config(cfg.envs, "gridworld")
     spec = base if args.with_termination else dataclasses.replace(base, env=NoTermination(base.env.size))
+    folders = {m: DATA / f"gridworld-{m}" for m in args.methods}
+    for item in args.rewards:
+        name, sep, folder = item.partition("=")
+        if not sep or not name or not folder:
+            raise SystemExit(f"--rewards expects NAME=DIR, got {item!r}")
+        folders[name] = Path(folder)
     rewards = {
-        (m, s): load_reward(DATA / f"gridworld-{m}" / f"seed{s}" / "reward", spec=base)
-        for m in args.methods
-        for s in args.seeds
+        (m, s): load_reward(f / f"seed{s}" / "reward", spec=base) for m, f in folders.items() for s in args.seeds
     }
     for dyn in args.dynamics:
         env_params = spec.params(dyn)
