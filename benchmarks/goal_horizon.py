@@ -13,11 +13,12 @@ whatever the agent does, and the goals pay as before, once each. A time penalty 
 so only a reward that encodes the goals still trains agents to collect them.
 
 Each reward is judged by the pipeline's judge on that env (`pipeline.judge.judge_reward`: the one rescaling rule,
-`transfer.gridworld`'s PPO and budget, key `judge_key(seed, dynamics)`), beside its references on the same env:
-the true reward (the ceiling), the null reward R = 0, and `goals_left_reward` (−the goals left on the grid: a linear
-state-only reward, as both methods' are, that has the true reward's optimal policy with goal termination and still
-pays for the goals without it), each by the same judge with seed 0's key; a random policy (0) and the BFS oracle
-(1) normalise the return. `--methods` with no names judges only these references. Prints one JSON line per
+`transfer.gridworld`'s PPO and budget, key `judge_key(seed, dynamics)`), beside its references on the same env and
+by the same judge, with seed 0's key: the true reward (the ceiling; the env's own reward, written as the goals the
+step found), the null reward R = 0, and `goals_left_reward` (−the goals left on the grid: a linear state-only reward,
+as both methods' are, that has the true reward's optimal policy with goal termination and still pays for the goals
+without it). A random policy (0) and the BFS oracle (1) normalise the return (`evil.family_judge.reference_family`,
+the references of stage `family`). `--methods` with no names judges only these references. Prints one JSON line per
 (reward, dynamics). A diagnostic: it changes no saved reward and no pipeline output. Run it after
 `dvc repro online@gridworld-evil online@gridworld-airl`.
 """
@@ -34,19 +35,17 @@ import argparse
 import dataclasses
 import functools
 import json
-import time
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 
 from evil.envs import gridworld, make_env_from_config
-from evil.evaluate import episode_returns, normalized_return
+from evil.evaluate import normalized_return
+from evil.family_judge import reference_family
 from evil.io import load_reward
-from evil.oracles import oracle_act_fn
 from evil.params import load_config
-from evil.transfer import evaluate_agents, random_return, train_on_reward
-from pipeline.judge import judge_key, judge_ppo, judge_reward
+from pipeline.judge import judge_key, judge_reward
 
 DATA = Path("data/online")
 
@@ -60,9 +59,21 @@ class NoTermination(gridworld.Gridworld):
 
 def references(spec, env_params, key, episodes: int) -> tuple[float, float]:
     """(random policy's, BFS oracle's) mean true return on `env_params` (the oracle acts at random once done)."""
-    oracle = oracle_act_fn(spec, env_params)
-    run = jax.jit(lambda k: episode_returns(spec.env, env_params, oracle, k, episodes).mean())
-    return random_return(spec, env_params, key, episodes), float(run(key))
+    one = jax.tree.map(lambda x: jnp.asarray(x)[None], env_params)  # a family of one member
+    random, oracle = reference_family(spec, one, int(env_params.max_steps_in_episode), key, episodes)
+    return float(random[0]), float(oracle[0])
+
+
+def goals_left(obs) -> jax.Array:
+    """How many goals are still on the grid (a found goal's channel is cleared)."""
+    grid = obs.reshape(-1, gridworld.NUM_CHANNELS)
+    return grid[:, gridworld.GOAL1].sum() + grid[:, gridworld.GOAL2].sum()
+
+
+def true_reward(params, obs, action, next_obs):
+    """The env's own reward as a reward of (s, s'): 1 for each goal the step found (goal 2 counts only after goal
+    1, whose channel alone clears first), so the true reward goes through the same judge as every other."""
+    return goals_left(obs) - goals_left(next_obs)
 
 
 def null_reward(params, obs, action, next_obs):
@@ -74,20 +85,10 @@ def goals_left_reward(params, obs, action, next_obs):
     """−(goals still on the grid after the step): a state-only reward, linear in the observation (the class both
     methods' Gridworld rewards live in), with the true reward's optimal policy on every layout with goal
     termination, that also pays for the goals without it (the reference a recovered reward is held to here)."""
-    grid = next_obs.reshape(-1, gridworld.NUM_CHANNELS)
-    return -(grid[:, gridworld.GOAL1].sum() + grid[:, gridworld.GOAL2].sum())
+    return -goals_left(next_obs)
 
 
-REFERENCES = {"null": null_reward, "goals-left": goals_left_reward}  # judged with seed 0's key
-
-
-def judge_true(cfg, spec, env_params, key) -> float:
-    """The judge's agents on the env's own reward (what the same budget reaches with a perfect reward)."""
-    tcfg, ppo_cfg = cfg.transfer.gridworld, judge_ppo(cfg, "gridworld")
-    k_train, k_eval = jax.random.split(key)  # as `judge_reward` splits its key
-    agents, _ = train_on_reward(spec, env_params, None, None, ppo_cfg, tcfg.num_updates, k_train, tcfg.seeds)
-    returns, _ = evaluate_agents(spec, env_params, ppo_cfg, agents, k_eval, cfg.evaluation.episodes)
-    return float(returns.mean())
+REFERENCES = {"true": true_reward, "null": null_reward, "goals-left": goals_left_reward}  # seed 0's key
 
 
 def print_row(dynamics, rand, oracle, name, seed, ret, **extra) -> None:
@@ -122,8 +123,6 @@ def main() -> None:
         env_params = spec.params(dyn)
         rand, oracle = references(spec, env_params, jax.random.PRNGKey(0), cfg.evaluation.episodes)
         row = functools.partial(print_row, dyn, rand, oracle)
-        start = time.time()
-        row("true", 0, judge_true(cfg, spec, env_params, judge_key(0, dyn)), wall_s=round(time.time() - start, 1))
         for name, reward_fn in REFERENCES.items():
             row(name, 0, judge_reward(cfg, spec, env_params, dyn, reward_fn, None, judge_key(0, dyn))["return"])
         for (method, seed), (reward_fn, params, _) in rewards.items():

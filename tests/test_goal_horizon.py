@@ -39,3 +39,9 @@ def test_no_termination_runs_to_the_limit_and_pays_each_goal_once(goal_horizon):
     # Both goals found and cleared from the observation; the steps after that pay nothing, whatever the agent does.
     stage = np.asarray(gridworld.decode_obs(jnp.asarray(open_.next_obs))["stage"])
     assert stage[:, -1].min() == 2
+    # The script's true reward, written on (s, s'), is the env's own reward on every step of both.
+    for traj in (ended, open_):
+        f = jax.vmap(jax.vmap(lambda o, n: goal_horizon.true_reward(None, o, None, n)))(traj.obs, traj.next_obs)
+        np.testing.assert_array_equal(
+            np.asarray(f)[np.asarray(traj.mask)], np.asarray(traj.rewards)[np.asarray(traj.mask)]
+        )

@@ -10,12 +10,8 @@ from evil.envs.registry import make_env
 PROBE = "from evil.envs.registry import make_env; print(make_env('pointmass').train_params.terminate_on_goal)"
 
 
-def load_script():
-    return load_benchmark("recovery_arena")
-
-
 def test_the_terminate_copy_differs_from_the_checkout_in_the_one_default(tmp_path):
-    arena = load_script()
+    arena = load_benchmark("recovery_arena")
     arena.copy_checkout(tmp_path, terminate=True)
     assert not (tmp_path / "results").exists() and not (tmp_path / "data").exists()
     for rel in ("params.yaml", "evil/envs/registry.py", "pipeline/underspecified.py"):
