@@ -19,7 +19,10 @@ Sections (``--only`` takes any of them, repeated or comma-separated; default all
   hand-coded balancing rule on the true state (push right iff theta + 0.5 theta' + 0.01 x + 0.1 x' > 0; it holds the
   pole for the whole horizon), rolled out once with ``evil.demos.rollout`` before any timing: 10 trajectories x 100
   steps, every step valid. Figures: trace+lower and compile seconds (AOT), seconds per generation, env steps per
-  second = population x updates x envs x steps / (s per generation).
+  second = population x updates x envs x steps / (s per generation). Then W1 again in each layout of
+  ``W1_LAYOUTS`` (host CPU devices x members per vmapped step, ``evil.sharding``'s
+  ``--xla_force_host_platform_device_count`` and ``EVIL_MEMBER_BATCH``), each in a fresh process, with the largest
+  gap of its fitnesses to the first layout's after the same generations.
 * ``W2``: paper-shaped Gridworld: ``params.yaml``'s paper profile of ``evil.gridworld`` (actor-critic 2x128 relu,
   reward 2x256 tanh) with population 32, 64 envs x 30 steps, 8 epochs x 4 minibatches, k = 1 and k = 4 inner updates
   (one compiled program: k is traced), no diagnostics, no distillation. Seconds per generation, its FLOPs counted
@@ -63,6 +66,7 @@ import json
 import math
 import os
 import platform
+import re
 import resource
 import statistics
 import subprocess
@@ -77,6 +81,7 @@ import numpy as np
 from jax.flatten_util import ravel_pytree
 from ppo_throughput import MATMUL_CALLS, MATMUL_N, _flops, _loops_outside_rng, dense_layer_flops, unrolled_loops
 
+from evil import sharding
 from evil.config import DistillConfig, EvilConfig, InnerLoopConfig, RewardNetConfig
 from evil.demos import Demonstrations, load_demos, rollout
 from evil.distill import distill
@@ -92,6 +97,9 @@ from evil.transfer import evaluate_agents, train_on_reward
 ROOT = Path(__file__).resolve().parents[1]
 SECTIONS = ("W1", "W2", "scaling", "profile")
 CHILD_TAG = "@@es_throughput-child "
+# W1's layouts on the hardware, (host devices, members per vmapped step; 0 = all at once): (1, 0) is how every
+# stage runs. Both are evil.sharding's environment settings (how the members are laid out, not what they compute).
+W1_LAYOUTS = ((1, 0), (1, 2), (2, 0), (2, 2))
 
 # W1: the fixed side-by-side shape (do not tune). `quick` shrinks every number, for a smoke test only.
 W1 = dict(
@@ -362,7 +370,34 @@ def bench_w1(shape: dict, repeats: int, warmup: int) -> dict:
         s_per_generation=s,
         env_steps_per_generation=steps,
         env_steps_per_s=steps / s,
+        devices=jax.device_count(),
+        member_batch=sharding.member_batch(),
+        fitness=np.asarray(gens.row["fitness"]).tolist(),  # after warmup + repeats generations from seed 0
     )
+
+
+def w1_layouts(quick: bool, repeats: int, warmup: int) -> list[dict]:
+    """W1 in each of W1_LAYOUTS, each in a fresh process (the device count is read once, when JAX starts): s/gen,
+    compile, and the largest fitness gap to the first layout's after the same generations (float32 rounding that
+    PPO's sampled actions can amplify, never a member's spread)."""
+    flags = re.sub(r"\s*--xla_force_host_platform_device_count=\d+", "", os.environ.get("XLA_FLAGS", ""))
+    rows = []
+    for devices, group in W1_LAYOUTS:
+        more = f" --xla_force_host_platform_device_count={devices}" if devices > 1 else ""
+        env = {**os.environ, "XLA_FLAGS": flags + more, sharding.MEMBER_BATCH: str(group)}
+        cmd = [sys.executable, str(Path(__file__).resolve()), "--_child-w1", "--repeats", str(repeats)]
+        cmd += ["--warmup", str(warmup), *(["--quick"] if quick else [])]
+        out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env)
+        lines = [ln for ln in out.stdout.splitlines() if ln.startswith(CHILD_TAG)]
+        if out.returncode != 0 or not lines:
+            raise RuntimeError(f"W1 layout {devices}x{group} failed (exit {out.returncode}):\n{out.stderr[-3000:]}")
+        r = json.loads(lines[-1][len(CHILD_TAG) :])
+        keep = ("devices", "member_batch", "lower_s", "compile_s", "times_s", "s_per_generation", "env_steps_per_s")
+        rows.append({k: r[k] for k in keep} | {"fitness": r["fitness"], "loadavg": os.getloadavg()[0]})
+    ref = np.asarray(rows[0]["fitness"])
+    for r in rows:
+        r["max_fitness_diff"] = float(np.max(np.abs(np.asarray(r["fitness"]) - ref)))
+    return rows
 
 
 def print_w1(r: dict) -> None:
@@ -400,6 +435,32 @@ def print_w1(r: dict) -> None:
         ],
     )
     _note(f"env steps per generation {r['env_steps_per_generation']}; times {[round(t, 3) for t in r['times_s']]}")
+    if r.get("layouts"):
+        print("\n## W1 on the hardware: devices x members per step (each in a fresh process; 0 = all at once)")
+        _note("devices: host CPU devices (--xla_force_host_platform_device_count); members per step: EVIL_MEMBER_BATCH")
+        _table(
+            [
+                ("layout", "{}"),
+                ("compile_s", "{:.2f}"),
+                ("s/gen", "{:.3f}"),
+                ("env_steps/s", "{:.0f}"),
+                ("fitness_diff", "{:.1e}"),
+                ("loadavg", "{:.2f}"),
+            ],
+            [
+                {
+                    "layout": f"{x['devices']} x {x['member_batch']}",
+                    "compile_s": x["compile_s"],
+                    "s/gen": x["s_per_generation"],
+                    "env_steps/s": x["env_steps_per_s"],
+                    "fitness_diff": x["max_fitness_diff"],
+                    "loadavg": x["loadavg"],
+                }
+                for x in r["layouts"]
+            ],
+        )
+        for x in r["layouts"]:
+            _note(f"{x['devices']} x {x['member_batch']}: times {[round(t, 3) for t in x['times_s']]}")
 
 
 # ---------------------------------------------------------------------------------------------------- W2
@@ -905,6 +966,7 @@ def main(argv=None) -> int:
     parser.add_argument("--params", type=Path, default=ROOT / "params.yaml", help="params.yaml (W2, profile)")
     parser.add_argument("--json", type=Path, default=None, help="also write every figure to this JSON file")
     parser.add_argument("--_child-population", type=int, default=None, help=argparse.SUPPRESS)
+    parser.add_argument("--_child-w1", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.repeats < 1 or args.warmup < 0:
         parser.error("need --repeats >= 1 and --warmup >= 0")
@@ -913,6 +975,11 @@ def main(argv=None) -> int:
     if args._child_population is not None:  # scaling: one population size in this fresh process
         result = child_population(args._child_population, args.quick, args.repeats, args.warmup)
         print(CHILD_TAG + json.dumps(result), flush=True)
+        return 0
+
+    if args._child_w1:  # W1's layouts: this process's devices and EVIL_MEMBER_BATCH
+        result = bench_w1(W1_QUICK if args.quick else W1, args.repeats, args.warmup)
+        print(CHILD_TAG + json.dumps({k: v for k, v in result.items() if k != "config"}), flush=True)
         return 0
 
     sections = _sections(args.only)
@@ -930,6 +997,7 @@ def main(argv=None) -> int:
         t = time.perf_counter()
         if name == "W1":
             out[name] = bench_w1(W1_QUICK if args.quick else W1, args.repeats, args.warmup)
+            out[name]["layouts"] = w1_layouts(args.quick, args.repeats, args.warmup)
         elif name == "W2":
             shape = W2_QUICK if args.quick else W2
             out[name] = bench_w2(args.params, quick_overrides, shape, args.repeats, args.warmup)

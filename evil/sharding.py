@@ -14,6 +14,13 @@ process 0), EVIL_NUM_PROCESSES, EVIL_PROCESS_ID. Environment only, not params.ya
 computes with JAX, and importing the stage modules already does (evosax builds arrays at import), long before a
 config is read. Across processes on CPU the collectives are gloo over TCP, so two processes on one machine make a
 test; `pipeline` calls it on import.
+
+EVIL_MEMBER_BATCH=B (environment, read when a generation is traced; unset or 0: off) trains each device's members B
+at a time (`lax.map(..., batch_size=B)`, a `shard_map` over the devices) instead of all at once. Why: a vmapped PPO
+step touches every member's weights, gradients and Adam moments, which for W1's 16 members are 8.6 MB arrays that
+no cache holds; a group of 2 stays in cache (benchmarks/NOTES.md, "member batches"). Like the device count it is
+how the members are laid out on the hardware, not what they compute: the numbers agree to float32 rounding, not
+bit for bit, so it is an environment setting and off by default (the committed results are the plain vmap's).
 """
 
 from __future__ import annotations
@@ -28,6 +35,7 @@ from jax.sharding import PartitionSpec as P
 
 AXIS = "population"
 ENV_VARS = ("EVIL_COORDINATOR", "EVIL_NUM_PROCESSES", "EVIL_PROCESS_ID")
+MEMBER_BATCH = "EVIL_MEMBER_BATCH"
 
 
 def population_mesh() -> Mesh | None:
@@ -36,20 +44,50 @@ def population_mesh() -> Mesh | None:
     return None if len(devices) == 1 else Mesh(np.asarray(devices), (AXIS,))
 
 
+def member_batch() -> int:
+    """EVIL_MEMBER_BATCH as a whole number >= 0 (0 when unset: every device's members in one vmapped step)."""
+    raw = os.environ.get(MEMBER_BATCH, "").strip() or "0"
+    try:
+        value = int(raw)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise ValueError(f"{MEMBER_BATCH}={raw!r}: expected a whole number >= 0 (members per step; 0 = all at once)")
+    return value
+
+
 def map_population(fn, batch, *args):
-    """`jax.vmap(fn, in_axes=(0, None, ...))(batch, *args)`, the members split evenly over all devices."""
+    """`jax.vmap(fn, in_axes=(0, None, ...))(batch, *args)`, the members split evenly over all devices (and, with
+    EVIL_MEMBER_BATCH, trained that many at a time on each)."""
     vmapped = jax.vmap(fn, in_axes=(0,) + (None,) * len(args))
-    mesh = population_mesh()
-    if mesh is None:
-        return vmapped(batch, *args)
+    mesh, group = population_mesh(), member_batch()
     n = jax.tree.leaves(batch)[0].shape[0]
+    if mesh is None:
+        if 0 < group < n:
+            return jax.lax.map(lambda member: fn(member, *args), batch, batch_size=group)
+        return vmapped(batch, *args)
     pad = -n % mesh.size
     # Copies of a real member, not zeros: a padded member trains like any other (no NaN, no odd branch).
     batch = jax.tree.map(lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)]), batch)
-    batch = jax.lax.with_sharding_constraint(batch, NamedSharding(mesh, P(AXIS)))
-    out = vmapped(batch, *args)
+    if 0 < group < (n + pad) // mesh.size:
+        out = _in_groups(fn, batch, args, group, mesh)
+    else:
+        batch = jax.lax.with_sharding_constraint(batch, NamedSharding(mesh, P(AXIS)))
+        out = vmapped(batch, *args)
     # The real members, replicated: the ES tell and everything after it see the whole population everywhere.
     return jax.tree.map(lambda x: jax.lax.with_sharding_constraint(x[:n], NamedSharding(mesh, P())), out)
+
+
+def _in_groups(fn, batch, args, group: int, mesh: Mesh):
+    """Each device's share of `batch` trained `group` members at a time: a per-device program (`shard_map`), so
+    every device maps over its own members only."""
+
+    def local(members, *shared):
+        return jax.lax.map(lambda member: fn(member, *shared), members, batch_size=group)
+
+    specs = (P(AXIS),) + (P(),) * len(args)
+    # check_vma off: the shared arguments (the training key, pi0) meet per-device values inside PPO's scans.
+    return jax.shard_map(local, mesh=mesh, in_specs=specs, out_specs=P(AXIS), check_vma=False)(batch, *args)
 
 
 def replicate(tree):

@@ -1,6 +1,6 @@
 """The ES population over several devices (`evil.sharding`): four CPU devices in one process, and two processes
 joined by `jax.distributed`, each give the one-device run's numbers for the same seed, with every device holding
-its share of the members.
+its share of the members; so do the members trained in groups (EVIL_MEMBER_BATCH), on one device and on four.
 
 Each run is a subprocess of this file (`python tests/test_sharding.py OUT [COORDINATOR PROCESSES ID]`): the device
 count is an XLA flag, read once when JAX starts, and a process joins at most one distributed run. The run is the
@@ -87,13 +87,15 @@ def run(out: str, coordinator: str = "", processes: str = "1", process_id: str =
     )
 
 
-def spawn(out: Path, *args: str, devices: int = 1) -> subprocess.Popen:
+def spawn(out: Path, *args: str, devices: int = 1, member_batch: int = 0) -> subprocess.Popen:
     # The suite's own flags (tests/conftest.py: the safe ones and its -O0), so every process compiles alike.
     flags = os.environ.get("XLA_FLAGS", SAFE_CPU_FLAG)
     flags += f" --xla_force_host_platform_device_count={devices}" if devices > 1 else ""
     env = {**os.environ, "XLA_FLAGS": flags, "PYTHONPATH": str(REPO)}
-    for name in ("EVIL_COORDINATOR", "EVIL_NUM_PROCESSES", "EVIL_PROCESS_ID"):
+    for name in ("EVIL_COORDINATOR", "EVIL_NUM_PROCESSES", "EVIL_PROCESS_ID", "EVIL_MEMBER_BATCH"):
         env.pop(name, None)
+    if member_batch:
+        env["EVIL_MEMBER_BATCH"] = str(member_batch)
     cmd = [sys.executable, str(HERE), str(out), *args]
     return subprocess.Popen(cmd, env=env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
@@ -155,6 +157,50 @@ def test_four_devices_split_the_population_and_give_the_one_device_numbers(one_d
     # 18 members padded to 20: 5 per device (20 would mean nothing was split).
     assert got["per_device"].tolist() == [5]
     assert_same_run(got, ref)
+
+
+def test_four_devices_in_member_batches_give_the_one_device_numbers(one_device, tmp_path):
+    """EVIL_MEMBER_BATCH=2 on 4 devices: each device's 5 members (18 padded to 20) trained 2, 2 and 1 at a time in a
+    `shard_map`; a member trained in the wrong group, twice or not at all would move the fitnesses by their spread."""
+    out = tmp_path / "run.npz"
+    finish(spawn(out, devices=4, member_batch=2))
+    got = load(out)
+    assert int(got["devices"]) == 4
+    assert_same_run(got, one_device())
+
+
+def test_member_batches_on_one_device_are_the_vmap(monkeypatch):
+    """One device, EVIL_MEMBER_BATCH=4 over 18 members (groups of 4 and a remainder of 2): every member's own
+    result, in order, as the plain vmap gives it."""
+    import jax
+    import jax.numpy as jnp
+
+    from evil.sharding import map_population
+
+    def fn(member, shared):  # each member's output depends on its own row and on the shared argument
+        return {"y": jnp.tanh(member["x"] @ shared).sum() + member["i"], "i": member["i"]}
+
+    batch = {"x": jax.random.normal(jax.random.PRNGKey(0), (POPULATION, 3, 5)), "i": jnp.arange(POPULATION)}
+    shared = jax.random.normal(jax.random.PRNGKey(1), (5, 2))
+    monkeypatch.delenv("EVIL_MEMBER_BATCH", raising=False)
+    plain = jax.jit(lambda b, s: map_population(fn, b, s))(batch, shared)
+    monkeypatch.setenv("EVIL_MEMBER_BATCH", "4")
+    grouped_jit = jax.jit(lambda b, s: map_population(fn, b, s))
+    assert "while" in grouped_jit.lower(batch, shared).as_text()  # it really is a loop over groups
+    grouped = grouped_jit(batch, shared)
+    np.testing.assert_array_equal(grouped["i"], np.arange(POPULATION))
+    np.testing.assert_allclose(grouped["y"], plain["y"], rtol=0, atol=1e-5)
+
+
+@pytest.mark.parametrize("value", ["two", "-1", "1.5"])
+def test_a_bad_member_batch_is_refused_by_name(monkeypatch, value):
+    from evil.sharding import member_batch
+
+    monkeypatch.setenv("EVIL_MEMBER_BATCH", value)
+    with pytest.raises(ValueError, match="EVIL_MEMBER_BATCH"):
+        member_batch()
+    monkeypatch.setenv("EVIL_MEMBER_BATCH", "3")
+    assert member_batch() == 3
 
 
 def free_port() -> int:
