@@ -20,7 +20,7 @@ Sections (``--only`` takes any of them, repeated or comma-separated; default all
   pole for the whole horizon), rolled out once with ``evil.demos.rollout`` before any timing: 10 trajectories x 100
   steps, every step valid. Figures: trace+lower and compile seconds (AOT), seconds per generation, env steps per
   second = population x updates x envs x steps / (s per generation). Then W1 again in each layout of
-  ``W1_LAYOUTS`` (host CPU devices x members per vmapped step, ``evil.sharding``'s
+  ``LAYOUTS["W1"]`` (host CPU devices x members per vmapped step, ``evil.sharding``'s
   ``--xla_force_host_platform_device_count`` and ``EVIL_MEMBER_BATCH``), each in a fresh process, with the largest
   gap of its fitnesses to the first layout's after the same generations.
 * ``W2``: paper-shaped Gridworld: ``params.yaml``'s paper profile of ``evil.gridworld`` (actor-critic 2x128 relu,
@@ -28,8 +28,9 @@ Sections (``--only`` takes any of them, repeated or comma-separated; default all
   (one compiled program: k is traced), no diagnostics, no distillation. Seconds per generation, its FLOPs counted
   as ``ppo_throughput.py`` counts them (XLA cost analysis of the generation traced with every ``lax.scan`` unrolled
   and the update ``fori_loop`` as a Python loop: F(k) = F(1) + (k - 1) (F(2) - F(1))), achieved FLOP/s, a f32
-  1024x1024 matmul's FLOP/s timed back to back with it in every repeat, and utilisation = the median per-repeat
-  ratio of the two. ``ppo_dense%``: the PPO actor-critic's analytic dense-layer FLOPs (population x
+  1024x1024 matmul's FLOP/s (one product per device, on every device at once) timed back to back with it in every
+  repeat, and utilisation = the median per-repeat ratio of the two; then the same in each of ``LAYOUTS["W2"]``.
+  ``ppo_dense%``: the PPO actor-critic's analytic dense-layer FLOPs (population x
   ``ppo_throughput.dense_layer_flops``) as a share of the count, a cross-check (the rest is mostly the reward MLP).
 * ``scaling`` (W1's shape): seconds per generation against population 8, 16, 32, 64, each population in a fresh
   subprocess that also reports its peak resident memory up to the end of compiling and, the peak reset after
@@ -79,6 +80,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.flatten_util import ravel_pytree
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
 from ppo_throughput import MATMUL_CALLS, MATMUL_N, _flops, _loops_outside_rng, dense_layer_flops, unrolled_loops
 
 from evil import sharding
@@ -97,9 +100,10 @@ from evil.transfer import evaluate_agents, train_on_reward
 ROOT = Path(__file__).resolve().parents[1]
 SECTIONS = ("W1", "W2", "scaling", "profile")
 CHILD_TAG = "@@es_throughput-child "
-# W1's layouts on the hardware, (host devices, members per vmapped step; 0 = all at once): (1, 0) is how every
-# stage runs. Both are evil.sharding's environment settings (how the members are laid out, not what they compute).
-W1_LAYOUTS = ((1, 0), (1, 2), (2, 0), (2, 2))
+# W1's and W2's layouts on the hardware, (host devices, members per vmapped step; 0 = all at once): (1, 0) is how
+# every stage runs. Both are evil.sharding's environment settings (how the members are laid out, not what they
+# compute). The groups: the best of a sweep of each workload (benchmarks/NOTES.md, "Member batches").
+LAYOUTS = {"W1": ((1, 0), (1, 2), (2, 0), (2, 2)), "W2": ((1, 0), (1, 8), (2, 0), (2, 8))}
 
 # W1: the fixed side-by-side shape (do not tune). `quick` shrinks every number, for a smoke test only.
 W1 = dict(
@@ -246,10 +250,17 @@ class Generations:
 def generation_flops(ev, state, key, k: int) -> dict:
     """FLOPs of one generation with k inner updates: `ppo_throughput`'s unrolled count (its module docstring),
     here of `Evil._step` (ask, vmapped PPO + fitness, tell) at 1 and 2 updates: F(k) = F(1) + (k - 1)(F(2) - F(1))."""
-    counts = {}
-    for trips in (1, 2):
-        with unrolled_loops(fori_trips=trips):  # a fresh jit: no cached (rolled) trace is reused
-            lowered = jax.jit(lambda s, kk, d: ev._step(s, kk, d)).lower(state, key, ev._data)
+    counts, lowered_at = {}, {}
+    # Members in groups (EVIL_MEMBER_BATCH) are the same arithmetic in a loop the count cannot unroll: count without.
+    group = os.environ.pop(sharding.MEMBER_BATCH, None)
+    try:
+        for trips in (1, 2):
+            with unrolled_loops(fori_trips=trips):  # a fresh jit: no cached (rolled) trace is reused
+                lowered_at[trips] = jax.jit(lambda s, kk, d: ev._step(s, kk, d)).lower(state, key, ev._data)
+    finally:
+        if group is not None:
+            os.environ[sharding.MEMBER_BATCH] = group
+    for trips, lowered in lowered_at.items():
         left = _loops_outside_rng(lowered.as_text())
         if left:
             raise RuntimeError(f"while loops left in the unrolled generation (in {left}): FLOPs would be undercounted")
@@ -376,28 +387,41 @@ def bench_w1(shape: dict, repeats: int, warmup: int) -> dict:
     )
 
 
-def w1_layouts(quick: bool, repeats: int, warmup: int) -> list[dict]:
-    """W1 in each of W1_LAYOUTS, each in a fresh process (the device count is read once, when JAX starts): s/gen,
-    compile, and the largest fitness gap to the first layout's after the same generations (float32 rounding that
-    PPO's sampled actions can amplify, never a member's spread)."""
+def in_layouts(section: str, args) -> list[dict]:
+    """`section` (W1 or W2) in each of LAYOUTS[section], each in a fresh process (the device count is read once,
+    when JAX starts), as that process's own section result. W1's rows add the largest gap of the fitnesses to the
+    first layout's after the same generations (float32 rounding that PPO's sampled actions can amplify)."""
     flags = re.sub(r"\s*--xla_force_host_platform_device_count=\d+", "", os.environ.get("XLA_FLAGS", ""))
     rows = []
-    for devices, group in W1_LAYOUTS:
+    for devices, group in LAYOUTS[section]:
         more = f" --xla_force_host_platform_device_count={devices}" if devices > 1 else ""
         env = {**os.environ, "XLA_FLAGS": flags + more, sharding.MEMBER_BATCH: str(group)}
-        cmd = [sys.executable, str(Path(__file__).resolve()), "--_child-w1", "--repeats", str(repeats)]
-        cmd += ["--warmup", str(warmup), *(["--quick"] if quick else [])]
+        cmd = [sys.executable, str(Path(__file__).resolve()), "--_child-layout", section, "--params", str(args.params)]
+        cmd += ["--repeats", str(args.repeats), "--warmup", str(args.warmup), *(["--quick"] if args.quick else [])]
         out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env)
         lines = [ln for ln in out.stdout.splitlines() if ln.startswith(CHILD_TAG)]
         if out.returncode != 0 or not lines:
-            raise RuntimeError(f"W1 layout {devices}x{group} failed (exit {out.returncode}):\n{out.stderr[-3000:]}")
-        r = json.loads(lines[-1][len(CHILD_TAG) :])
-        keep = ("devices", "member_batch", "lower_s", "compile_s", "times_s", "s_per_generation", "env_steps_per_s")
-        rows.append({k: r[k] for k in keep} | {"fitness": r["fitness"], "loadavg": os.getloadavg()[0]})
-    ref = np.asarray(rows[0]["fitness"])
-    for r in rows:
-        r["max_fitness_diff"] = float(np.max(np.abs(np.asarray(r["fitness"]) - ref)))
+            failed = f"{section} in {devices} x {group} failed (exit {out.returncode})"
+            raise RuntimeError(f"{failed}:\n{out.stderr[-3000:]}")
+        rows.append(json.loads(lines[-1][len(CHILD_TAG) :]) | {"loadavg": os.getloadavg()[0]})
+    if section == "W1":
+        ref = np.asarray(rows[0]["fitness"])
+        for r in rows:
+            r["max_fitness_diff"] = float(np.max(np.abs(np.asarray(r["fitness"]) - ref)))
     return rows
+
+
+def run_section(name: str, args) -> dict:
+    """One section's figures in this process (its devices, its EVIL_MEMBER_BATCH)."""
+    quick_overrides = PROFILE_QUICK_OVERRIDES if args.quick else []
+    if name == "W1":
+        return bench_w1(W1_QUICK if args.quick else W1, args.repeats, args.warmup)
+    if name == "W2":
+        shape = W2_QUICK if args.quick else W2
+        return bench_w2(args.params, quick_overrides, shape, args.repeats, args.warmup)
+    if name == "scaling":
+        return bench_scaling(args.quick, args.repeats, args.warmup)
+    return bench_profile(args.params, quick_overrides, args.repeats, args.warmup)
 
 
 def print_w1(r: dict) -> None:
@@ -466,6 +490,19 @@ def print_w1(r: dict) -> None:
 # ---------------------------------------------------------------------------------------------------- W2
 
 
+def _matmul_reference():
+    """The dense reference: MATMUL_CALLS f32 N x N products on every device at once (one per device; on one device
+    plain products), and their FLOPs. With several devices the generation keeps them all busy, so must this."""
+    devices = jax.device_count()
+    where = NamedSharding(Mesh(np.asarray(jax.devices()), ("d",)), P("d"))
+    shape = (devices, MATMUL_N, MATMUL_N)
+    a = jax.device_put(jax.random.normal(jax.random.PRNGKey(1), shape, jnp.float32), where)
+    b = jax.device_put(jax.random.normal(jax.random.PRNGKey(2), shape, jnp.float32), where)
+    matmul = jax.jit(lambda a, b: [jnp.einsum("dij,djk->dik", a, b + i) for i in range(MATMUL_CALLS)])
+    jax.block_until_ready(matmul(a, b))
+    return matmul, a, b, devices * 2.0 * MATMUL_N**3 * MATMUL_CALLS
+
+
 def bench_w2(params: Path, overrides: list[str], shape: dict, repeats: int, warmup: int) -> dict:
     base = load_config(params, ["scale=paper", *overrides])
     spec = make_env_from_config(base.envs, "gridworld")
@@ -491,11 +528,7 @@ def bench_w2(params: Path, overrides: list[str], shape: dict, repeats: int, warm
     )
     ev = make_evil(cfg, spec, demos, spec.train_params, diagnostics=False)
     gens = Generations(ev)
-    a = jax.random.normal(jax.random.PRNGKey(1), (MATMUL_N, MATMUL_N), jnp.float32)
-    b = jax.random.normal(jax.random.PRNGKey(2), (MATMUL_N, MATMUL_N), jnp.float32)
-    matmul = jax.jit(lambda a, b: [a @ (b + i) for i in range(MATMUL_CALLS)])
-    jax.block_until_ready(matmul(a, b))
-    mm_flops = 2.0 * MATMUL_N**3 * MATMUL_CALLS
+    matmul, a, b, mm_flops = _matmul_reference()
     t = time.perf_counter()
     counted = generation_flops(ev, gens.state, gens.key, 1)
     count_s = time.perf_counter() - t
@@ -533,7 +566,10 @@ def bench_w2(params: Path, overrides: list[str], shape: dict, repeats: int, warm
         demo_source=source,
         lower_s=gens.lower_s,
         compile_s=gens.compile_s,
-        matmul=f"f32 {MATMUL_N}x{MATMUL_N} @ {MATMUL_N}x{MATMUL_N}, {MATMUL_CALLS} per repeat",
+        matmul=f"f32 {MATMUL_N}x{MATMUL_N} @ {MATMUL_N}x{MATMUL_N}, {MATMUL_CALLS} per repeat on each of "
+        f"{jax.device_count()} device(s)",
+        devices=jax.device_count(),
+        member_batch=sharding.member_batch(),
         rows=rows,
     )
 
@@ -579,6 +615,33 @@ def print_w2(r: dict) -> None:
         f"{x['flops_per_update'] * 1e-9:.3f} G per update of the whole population (unrolled-trace count, "
         f"{x['flop_count_s']:.0f} s to count)"
     )
+    if r.get("layouts"):
+        print("\n## W2 on the hardware: devices x members per step (each in a fresh process; 0 = all at once)")
+        _note("the reference matmul runs on every device of that process at once, as the generation does")
+        _table(
+            [
+                ("layout", "{}"),
+                ("k", "{}"),
+                ("s/gen", "{:.3f}"),
+                ("GFLOP/s", "{:.2f}"),
+                ("mm_GFLOP/s", "{:.1f}"),
+                ("util%", "{:.2f}"),
+                ("loadavg", "{:.2f}"),
+            ],
+            [
+                {
+                    "layout": f"{lay['devices']} x {lay['member_batch']}",
+                    "k": x["k"],
+                    "s/gen": x["s_per_generation"],
+                    "GFLOP/s": x["flops_per_s"] * 1e-9,
+                    "mm_GFLOP/s": x["matmul_flops_per_s"] * 1e-9,
+                    "util%": 100 * x["utilisation"],
+                    "loadavg": lay["loadavg"],
+                }
+                for lay in r["layouts"]
+                for x in lay["rows"]
+            ],
+        )
 
 
 # ----------------------------------------------------------------------------------------------- scaling
@@ -966,7 +1029,7 @@ def main(argv=None) -> int:
     parser.add_argument("--params", type=Path, default=ROOT / "params.yaml", help="params.yaml (W2, profile)")
     parser.add_argument("--json", type=Path, default=None, help="also write every figure to this JSON file")
     parser.add_argument("--_child-population", type=int, default=None, help=argparse.SUPPRESS)
-    parser.add_argument("--_child-w1", action="store_true", help=argparse.SUPPRESS)
+    parser.add_argument("--_child-layout", choices=tuple(LAYOUTS), default=None, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.repeats < 1 or args.warmup < 0:
         parser.error("need --repeats >= 1 and --warmup >= 0")
@@ -977,9 +1040,9 @@ def main(argv=None) -> int:
         print(CHILD_TAG + json.dumps(result), flush=True)
         return 0
 
-    if args._child_w1:  # W1's layouts: this process's devices and EVIL_MEMBER_BATCH
-        result = bench_w1(W1_QUICK if args.quick else W1, args.repeats, args.warmup)
-        print(CHILD_TAG + json.dumps({k: v for k, v in result.items() if k != "config"}), flush=True)
+    if args._child_layout:  # one section in this process's layout (its devices and EVIL_MEMBER_BATCH)
+        result = run_section(args._child_layout, args)
+        print(CHILD_TAG + json.dumps(result), flush=True)
         return 0
 
     sections = _sections(args.only)
@@ -990,21 +1053,13 @@ def main(argv=None) -> int:
     for k, v in header.items():
         print(f"#   {k}: {v}")
     sys.stdout.flush()
-    quick_overrides = PROFILE_QUICK_OVERRIDES if args.quick else []
     out: dict = {"header": header}
     t_all = time.perf_counter()
     for name in sections:
         t = time.perf_counter()
-        if name == "W1":
-            out[name] = bench_w1(W1_QUICK if args.quick else W1, args.repeats, args.warmup)
-            out[name]["layouts"] = w1_layouts(args.quick, args.repeats, args.warmup)
-        elif name == "W2":
-            shape = W2_QUICK if args.quick else W2
-            out[name] = bench_w2(args.params, quick_overrides, shape, args.repeats, args.warmup)
-        elif name == "scaling":
-            out[name] = bench_scaling(args.quick, args.repeats, args.warmup)
-        else:
-            out[name] = bench_profile(args.params, quick_overrides, args.repeats, args.warmup)
+        out[name] = run_section(name, args)
+        if name in LAYOUTS:
+            out[name]["layouts"] = in_layouts(name, args)
         out[name]["quick"] = args.quick
         PRINTERS[name](out[name])
         out[name]["section_wall_s"] = time.perf_counter() - t
