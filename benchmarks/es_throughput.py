@@ -387,15 +387,21 @@ def bench_w1(shape: dict, repeats: int, warmup: int) -> dict:
     )
 
 
+def layout_env(environ, devices: int, group: int) -> dict:
+    """`environ` for a child process with `devices` host devices and EVIL_MEMBER_BATCH=`group`: the parent's XLA
+    flags (the safe ones, or the user's) kept, any device count of theirs replaced."""
+    flags = re.sub(r"\s*--xla_force_host_platform_device_count=\d+", "", environ.get("XLA_FLAGS", ""))
+    flags += f" --xla_force_host_platform_device_count={devices}" if devices > 1 else ""
+    return {**environ, "XLA_FLAGS": flags.strip(), sharding.MEMBER_BATCH: str(group)}
+
+
 def in_layouts(section: str, args) -> list[dict]:
     """`section` (W1 or W2) in each of LAYOUTS[section], each in a fresh process (the device count is read once,
     when JAX starts), as that process's own section result. W1's rows add the largest gap of the fitnesses to the
     first layout's after the same generations (float32 rounding that PPO's sampled actions can amplify)."""
-    flags = re.sub(r"\s*--xla_force_host_platform_device_count=\d+", "", os.environ.get("XLA_FLAGS", ""))
     rows = []
     for devices, group in LAYOUTS[section]:
-        more = f" --xla_force_host_platform_device_count={devices}" if devices > 1 else ""
-        env = {**os.environ, "XLA_FLAGS": flags + more, sharding.MEMBER_BATCH: str(group)}
+        env = layout_env(os.environ, devices, group)
         cmd = [sys.executable, str(Path(__file__).resolve()), "--_child-layout", section, "--params", str(args.params)]
         cmd += ["--repeats", str(args.repeats), "--warmup", str(args.warmup), *(["--quick"] if args.quick else [])]
         out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env)
