@@ -497,14 +497,21 @@ def print_w1(r: dict) -> None:
 
 
 def _matmul_reference():
-    """The dense reference: MATMUL_CALLS f32 N x N products on every device at once (one per device; on one device
-    plain products), and their FLOPs. With several devices the generation keeps them all busy, so must this."""
+    """The dense reference: MATMUL_CALLS f32 N x N products on every device at once (one per device), and their
+    FLOPs. With several devices the generation keeps them all busy, so must this; on one device it is the plain
+    2-D product that W2 was always measured against."""
     devices = jax.device_count()
-    where = NamedSharding(Mesh(np.asarray(jax.devices()), ("d",)), P("d"))
-    shape = (devices, MATMUL_N, MATMUL_N)
-    a = jax.device_put(jax.random.normal(jax.random.PRNGKey(1), shape, jnp.float32), where)
-    b = jax.device_put(jax.random.normal(jax.random.PRNGKey(2), shape, jnp.float32), where)
-    matmul = jax.jit(lambda a, b: [jnp.einsum("dij,djk->dik", a, b + i) for i in range(MATMUL_CALLS)])
+    key_a, key_b = jax.random.PRNGKey(1), jax.random.PRNGKey(2)
+    if devices == 1:
+        a = jax.random.normal(key_a, (MATMUL_N, MATMUL_N), jnp.float32)
+        b = jax.random.normal(key_b, (MATMUL_N, MATMUL_N), jnp.float32)
+        matmul = jax.jit(lambda a, b: [a @ (b + i) for i in range(MATMUL_CALLS)])
+    else:
+        where = NamedSharding(Mesh(np.asarray(jax.devices()), ("d",)), P("d"))
+        shape = (devices, MATMUL_N, MATMUL_N)
+        a = jax.device_put(jax.random.normal(key_a, shape, jnp.float32), where)
+        b = jax.device_put(jax.random.normal(key_b, shape, jnp.float32), where)
+        matmul = jax.jit(lambda a, b: [jnp.einsum("dij,djk->dik", a, b + i) for i in range(MATMUL_CALLS)])
     jax.block_until_ready(matmul(a, b))
     return matmul, a, b, devices * 2.0 * MATMUL_N**3 * MATMUL_CALLS
 

@@ -37,9 +37,9 @@ def test_every_layout_names_a_device_count_and_a_group(es_throughput):
 
 def test_the_dense_reference_counts_every_devices_products(es_throughput):
     matmul, a, b, flops = es_throughput._matmul_reference()
-    n, calls = es_throughput.MATMUL_N, es_throughput.MATMUL_CALLS
-    assert a.shape == (jax.device_count(), n, n)
-    assert flops == jax.device_count() * 2.0 * n**3 * calls
+    n, calls, devices = es_throughput.MATMUL_N, es_throughput.MATMUL_CALLS, jax.device_count()
+    assert a.shape == ((n, n) if devices == 1 else (devices, n, n))  # one device: the plain 2-D product
+    assert flops == devices * 2.0 * n**3 * calls
     out = matmul(a, b)
     assert len(out) == calls and out[0].shape == a.shape
-    assert float(abs(out[0][0] - a[0] @ b[0]).max()) < 1e-2  # the products it times are the real ones
+    assert float(abs(out[0] - a @ b).max()) < 1e-2  # the products it times are the real ones
