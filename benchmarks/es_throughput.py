@@ -62,6 +62,7 @@ import evil  # noqa: F401  (sets the safe XLA flags before jax is imported)
 # isort: on
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import math
@@ -247,20 +248,25 @@ class Generations:
         return [self.run(generation) for _ in range(repeats)]
 
 
-def generation_flops(ev, state, key, k: int) -> dict:
-    """FLOPs of one generation with k inner updates: `ppo_throughput`'s unrolled count (its module docstring),
-    here of `Evil._step` (ask, vmapped PPO + fitness, tell) at 1 and 2 updates: F(k) = F(1) + (k - 1)(F(2) - F(1))."""
-    counts, lowered_at = {}, {}
-    # Members in groups (EVIL_MEMBER_BATCH) are the same arithmetic in a loop the count cannot unroll: count without.
+@contextlib.contextmanager
+def _members_all_at_once():
+    """EVIL_MEMBER_BATCH unset while tracing inside (`evil.sharding` reads it then), restored after."""
     group = os.environ.pop(sharding.MEMBER_BATCH, None)
     try:
-        for trips in (1, 2):
-            with unrolled_loops(fori_trips=trips):  # a fresh jit: no cached (rolled) trace is reused
-                lowered_at[trips] = jax.jit(lambda s, kk, d: ev._step(s, kk, d)).lower(state, key, ev._data)
+        yield
     finally:
         if group is not None:
             os.environ[sharding.MEMBER_BATCH] = group
-    for trips, lowered in lowered_at.items():
+
+
+def generation_flops(ev, state, key, k: int) -> dict:
+    """FLOPs of one generation with k inner updates: `ppo_throughput`'s unrolled count (its module docstring),
+    here of `Evil._step` (ask, vmapped PPO + fitness, tell) at 1 and 2 updates: F(k) = F(1) + (k - 1)(F(2) - F(1))."""
+    counts = {}
+    for trips in (1, 2):
+        # Members in groups are the same arithmetic in a loop the count cannot unroll: count them all at once.
+        with unrolled_loops(fori_trips=trips), _members_all_at_once():  # a fresh jit: no cached (rolled) trace
+            lowered = jax.jit(lambda s, kk, d: ev._step(s, kk, d)).lower(state, key, ev._data)
         left = _loops_outside_rng(lowered.as_text())
         if left:
             raise RuntimeError(f"while loops left in the unrolled generation (in {left}): FLOPs would be undercounted")
@@ -387,6 +393,16 @@ def bench_w1(shape: dict, repeats: int, warmup: int) -> dict:
     )
 
 
+def run_child(flags: list[str], env, what: str) -> dict:
+    """This script in a fresh process with `flags` (a `--_child-*` mode) and `env`: its CHILD_TAG line's JSON."""
+    cmd = [sys.executable, str(Path(__file__).resolve()), *flags]
+    out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env)
+    lines = [ln for ln in out.stdout.splitlines() if ln.startswith(CHILD_TAG)]
+    if out.returncode != 0 or not lines:
+        raise RuntimeError(f"{what}: subprocess failed (exit {out.returncode}):\n{out.stderr[-3000:]}")
+    return json.loads(lines[-1][len(CHILD_TAG) :])
+
+
 def layout_env(environ, devices: int, group: int) -> dict:
     """`environ` for a child process with `devices` host devices and EVIL_MEMBER_BATCH=`group`: the parent's XLA
     flags (the safe ones, or the user's) kept, any device count of theirs replaced."""
@@ -399,17 +415,12 @@ def in_layouts(section: str, args) -> list[dict]:
     """`section` (W1 or W2) in each of LAYOUTS[section], each in a fresh process (the device count is read once,
     when JAX starts), as that process's own section result. W1's rows add the largest gap of the fitnesses to the
     first layout's after the same generations (float32 rounding that PPO's sampled actions can amplify)."""
+    flags = ["--_child-layout", section, "--params", str(args.params), "--repeats", str(args.repeats)]
+    flags += ["--warmup", str(args.warmup), *(["--quick"] if args.quick else [])]
     rows = []
     for devices, group in LAYOUTS[section]:
-        env = layout_env(os.environ, devices, group)
-        cmd = [sys.executable, str(Path(__file__).resolve()), "--_child-layout", section, "--params", str(args.params)]
-        cmd += ["--repeats", str(args.repeats), "--warmup", str(args.warmup), *(["--quick"] if args.quick else [])]
-        out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT, env=env)
-        lines = [ln for ln in out.stdout.splitlines() if ln.startswith(CHILD_TAG)]
-        if out.returncode != 0 or not lines:
-            failed = f"{section} in {devices} x {group} failed (exit {out.returncode})"
-            raise RuntimeError(f"{failed}:\n{out.stderr[-3000:]}")
-        rows.append(json.loads(lines[-1][len(CHILD_TAG) :]) | {"loadavg": os.getloadavg()[0]})
+        row = run_child(flags, layout_env(os.environ, devices, group), f"{section} in {devices} x {group}")
+        rows.append(row | {"loadavg": os.getloadavg()[0]})
     if section == "W1":
         ref = np.asarray(rows[0]["fitness"])
         for r in rows:
@@ -692,13 +703,8 @@ def bench_scaling(quick: bool, repeats: int, warmup: int) -> dict:
     pops, ks = (POPULATIONS_QUICK, KS_QUICK) if quick else (POPULATIONS, KS)
     pop_rows = []
     for p in pops:
-        cmd = [sys.executable, str(Path(__file__).resolve()), "--_child-population", str(p)]
-        cmd += ["--repeats", str(repeats), "--warmup", str(warmup), *(["--quick"] if quick else [])]
-        out = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
-        lines = [ln for ln in out.stdout.splitlines() if ln.startswith(CHILD_TAG)]
-        if out.returncode != 0 or not lines:
-            raise RuntimeError(f"population {p} subprocess failed (exit {out.returncode}):\n{out.stderr[-3000:]}")
-        pop_rows.append(json.loads(lines[-1][len(CHILD_TAG) :]))
+        flags = ["--_child-population", str(p), "--repeats", str(repeats), "--warmup", str(warmup)]
+        pop_rows.append(run_child([*flags, *(["--quick"] if quick else [])], os.environ, f"population {p}"))
         _note(f"population {p}: {pop_rows[-1]['s_per_generation']:.3f} s/gen, loadavg {os.getloadavg()[0]:.2f}")
 
     spec, demos, _ = _w1_parts(shape)

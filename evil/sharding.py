@@ -25,6 +25,7 @@ bit for bit, so it is an environment setting and off by default (the committed r
 
 from __future__ import annotations
 
+import functools
 import os
 
 import jax
@@ -63,14 +64,16 @@ def map_population(fn, batch, *args):
     mesh, group = population_mesh(), member_batch()
     n = jax.tree.leaves(batch)[0].shape[0]
     if mesh is None:
-        if 0 < group < n:
-            return jax.lax.map(lambda member: fn(member, *args), batch, batch_size=group)
-        return vmapped(batch, *args)
+        return _in_groups(fn, group, batch, *args) if 0 < group < n else vmapped(batch, *args)
     pad = -n % mesh.size
     # Copies of a real member, not zeros: a padded member trains like any other (no NaN, no odd branch).
     batch = jax.tree.map(lambda x: jnp.concatenate([x, jnp.repeat(x[-1:], pad, axis=0)]), batch)
     if 0 < group < (n + pad) // mesh.size:
-        out = _in_groups(fn, batch, args, group, mesh)
+        # A per-device program (`shard_map`), so every device maps over its own members only. check_vma off: the
+        # shared arguments (the training key, pi0) meet per-device values inside PPO's scans.
+        local = functools.partial(_in_groups, fn, group)
+        specs = (P(AXIS),) + (P(),) * len(args)
+        out = jax.shard_map(local, mesh=mesh, in_specs=specs, out_specs=P(AXIS), check_vma=False)(batch, *args)
     else:
         batch = jax.lax.with_sharding_constraint(batch, NamedSharding(mesh, P(AXIS)))
         out = vmapped(batch, *args)
@@ -78,16 +81,9 @@ def map_population(fn, batch, *args):
     return jax.tree.map(lambda x: jax.lax.with_sharding_constraint(x[:n], NamedSharding(mesh, P())), out)
 
 
-def _in_groups(fn, batch, args, group: int, mesh: Mesh):
-    """Each device's share of `batch` trained `group` members at a time: a per-device program (`shard_map`), so
-    every device maps over its own members only."""
-
-    def local(members, *shared):
-        return jax.lax.map(lambda member: fn(member, *shared), members, batch_size=group)
-
-    specs = (P(AXIS),) + (P(),) * len(args)
-    # check_vma off: the shared arguments (the training key, pi0) meet per-device values inside PPO's scans.
-    return jax.shard_map(local, mesh=mesh, in_specs=specs, out_specs=P(AXIS), check_vma=False)(batch, *args)
+def _in_groups(fn, group: int, members, *shared):
+    """`fn` over `members`, `group` of them vmapped at a time (the shared arguments the same for all)."""
+    return jax.lax.map(lambda member: fn(member, *shared), members, batch_size=group)
 
 
 def replicate(tree):
