@@ -152,7 +152,9 @@ evil:
     # obs_stats: demos) with any fitness (cross_entropy, cross_entropy_fixed_std, action_mse) does not separate the
     # true reward from R = 0 at the k this budget affords (k = 8: null - true -0.03..+0.02, members' std 0.03-0.05);
     # at k = 32 (4x the cost) the true reward beats every member (0.70 vs best 2.56) but leads R = 0 by only 0.19
-    # against a members' std of 0.47-0.73. So the cheaper random start stays.
+    # against a members' std of 0.47-0.73. So the cheaper random start stays. Full EvIL from BC at k = 32 (MLP or
+    # quadratic reward) stays at val -0.01..-0.004 on seeds 100-101 (benchmarks/NOTES.md, "reacher_optima.py"):
+    # independent experts as good as the demos' one act unlike it, so no k makes this CE fitness point at the reward.
     init_policy: random
     critic_warmup: 0
     fitness: cross_entropy
