@@ -17,6 +17,14 @@ and an untrained policy:
 - the CE split by branch: each policy's greedy rollout from each demo episode's own initial state, and its CE on
   that demo episode, averaged over the episodes it ends on the demo's elbow side and over those it ends on the other.
 
+`--control-cost C` asks whether a narrower optimum changes that: the same task paying exp(-|tip - goal|^2) -
+C |a|^2 (`ControlCost`, a subclass of gymnax's Reacher, only here). There agent 0 of `--agents + 1` plays the
+expert and rolls out the demos (`experts.reacher.demos` episodes); the others are set beside it.
+
+`--k K ...` then trains `--agents` fresh agents per k with EvIL's inner loop (`evil.reacher.ppo`, k updates) on
+the true reward and on R = 0 from the same pi0 and keys, and prints their CE on the demos: the lead EvIL's fitness
+would need.
+
 Train dynamics and train demos only (nothing here looks at validation or test dynamics).
 """
 
@@ -29,6 +37,8 @@ import time
 
 import jax
 import jax.numpy as jnp
+import numpy as np
+from gymnax.environments.misc.reacher import Reacher
 
 from evil.demos import load_demos, policy_act_fn, rollout
 from evil.envs import make_env_from_config
@@ -37,6 +47,18 @@ from evil.evaluate import demos_cross_entropy
 from evil.io import load_params
 from evil.params import load_config
 from evil.ppo import init_agent, make_policy, make_train
+
+
+class ControlCost(Reacher):
+    """gymnax's Reacher paying exp(-|fingertip - goal|^2) - cost * |a|^2 (a clipped to the action box)."""
+
+    def __init__(self, cost: float):
+        super().__init__(num_joints=2)
+        self.cost = float(cost)
+
+    def step_env(self, key, state, action, params):
+        obs, state, reward, done, info = super().step_env(key, state, action, params)
+        return obs, state, reward - self.cost * jnp.sum(jnp.clip(action, -1.0, 1.0) ** 2), done, info
 
 
 def elbow_side(obs: jax.Array) -> jax.Array:
@@ -68,6 +90,8 @@ def main() -> None:
     ap.add_argument("--updates", type=int, default=None, help="default: experts.reacher.num_updates")
     ap.add_argument("--episodes", type=int, default=200)
     ap.add_argument("--near", type=float, default=0.3, help="fingertip-goal distance counted as reached")
+    ap.add_argument("--control-cost", type=float, default=0.0, help="> 0: the task with this control cost")
+    ap.add_argument("--k", type=int, nargs="*", default=[], help="EvIL inner-loop lengths for true vs R = 0")
     ap.add_argument("--params", default="params.yaml")
     args = ap.parse_args()
 
@@ -76,23 +100,34 @@ def main() -> None:
     ppo = cfg.experts.reacher.ppo
     updates = args.updates or cfg.experts.reacher.num_updates
     env, params = spec.env, spec.train_params
+    if args.control_cost > 0:
+        env = ControlCost(args.control_cost)
     policy = make_policy(ppo, spec.action_dim, spec.discrete)
-    template = init_agent(ppo, jax.random.PRNGKey(0), spec.obs_dim, spec.action_dim, spec.discrete)
-    expert = load_params("data/experts/reacher/train_agent.msgpack", template)
-    demos = load_demos("data/experts/reacher/train_demos", env="reacher")
+
+    train = make_train(ppo, env, None, max_updates=updates)
+    start = time.time()
+    own_expert = args.control_cost > 0  # then agent 0 is the expert and the others are set beside it
+    seeds = 1000 + jnp.arange(args.agents + own_expert)  # not experts@reacher's key: fold_in(PRNGKey(seed), dynamics)
+    agents = jax.jit(jax.vmap(lambda s: train(jax.random.PRNGKey(s), None, params, updates)[0].agent))(seeds)
+    agents = jax.block_until_ready(agents)
+    task = f"control cost {args.control_cost}" if own_expert else "the shipped task"
+    took = time.time() - start
+    print(f"reacher, {task}: {len(seeds)} agents x {updates} updates of the experts' recipe in {took:.0f} s")
+    agents = [jax.tree.map(lambda x, i=i: x[i], agents) for i in range(len(seeds))]
+    if own_expert:
+        expert, agents = agents[0], agents[1:]
+        act = policy_act_fn(policy, expert)
+        demos = jax.jit(lambda k: rollout(env, params, act, k, cfg.experts.reacher.demos))(jax.random.PRNGKey(3))
+    else:
+        template = init_agent(ppo, jax.random.PRNGKey(0), spec.obs_dim, spec.action_dim, spec.discrete)
+        expert = load_params("data/experts/reacher/train_agent.msgpack", template)
+        demos = load_demos("data/experts/reacher/train_demos", env="reacher")
     obs = jnp.asarray(demos.obs).reshape(-1, spec.obs_dim)
     acts = jnp.asarray(demos.actions).reshape(-1, spec.action_dim)
     weight = jnp.asarray(demos.mask).reshape(-1) / demos.mask.sum()
     demo_obs, demo_acts = jnp.asarray(demos.obs), jnp.asarray(demos.actions)
     demo_mask = jnp.asarray(demos.mask, jnp.float32)
     horizon = demos.obs.shape[1]
-
-    train = make_train(ppo, env, None, max_updates=updates)
-    start = time.time()
-    seeds = 1000 + jnp.arange(args.agents)  # not the expert's key (experts@reacher: fold_in(PRNGKey(seed), dynamics))
-    agents = jax.jit(jax.vmap(lambda s: train(jax.random.PRNGKey(s), None, params, updates)[0].agent))(seeds)
-    agents = jax.block_until_ready(agents)
-    print(f"reacher: {args.agents} agents x {updates} updates of the experts' recipe in {time.time() - start:.0f} s")
 
     key = jax.random.PRNGKey(7)
 
@@ -116,7 +151,7 @@ def main() -> None:
         return demos_cross_entropy(policy, agent, demos), mse, std.mean(), ret, elbow_side(last), dist, extra
 
     rows = {"expert (the demos')": expert, "untrained": init_agent(ppo, key, spec.obs_dim, spec.action_dim, False)}
-    rows |= {f"independent {i}": jax.tree.map(lambda x, i=i: x[i], agents) for i in range(args.agents)}
+    rows |= {f"independent {i}": agent for i, agent in enumerate(agents)}
     results = {name: judge(agent) for name, agent in rows.items()}
     ref_side, ref_dist = results["expert (the demos')"][4:6]
     print(
@@ -131,6 +166,30 @@ def main() -> None:
             f"{float((dist < args.near).mean()):>8.2f} {same:>10.2f} | {'':>14}{float(share):>9.2f} "
             f"{float(split[0]):>7.2f} {float(split[1]):>8.2f}"
         )
+    if args.k:
+        fitness_lead(cfg, spec, env, params, demos, args.k, args.agents)
+
+
+def fitness_lead(cfg, spec, env, params, demos, ks, agents: int) -> None:
+    """CE on `demos` of agents trained k updates by EvIL's inner loop on the true reward and on R = 0 (same pi0s)."""
+    ppo = cfg.evil.reacher.ppo
+    policy = make_policy(ppo, spec.action_dim, spec.discrete)
+    print(f"EvIL's inner loop (evil.reacher.ppo), {agents} agents per k from the same pi0s: CE on the demos")
+    print(f"{'k':>5} {'true':>8} {'null':>8} {'null - true':>12} {'per seed':<}")
+    for k in ks:
+        out = {}
+        for name, reward_fn in (("true", None), ("null", lambda p, o, a, n: jnp.zeros(()))):
+            train = make_train(ppo, env, reward_fn, max_updates=k)
+
+            def one(seed, train=train, k=k):
+                pi0 = init_agent(ppo, jax.random.PRNGKey(seed + 100), spec.obs_dim, spec.action_dim, False)
+                agent = train(jax.random.PRNGKey(seed), None, params, k, pi0)[0].agent
+                return demos_cross_entropy(policy, agent, demos)
+
+            out[name] = np.asarray(jax.jit(jax.vmap(one))(jnp.arange(agents)))
+        lead = out["null"] - out["true"]
+        per_seed = " ".join(f"{x:+.3f}" for x in lead)
+        print(f"{k:>5} {out['true'].mean():>8.3f} {out['null'].mean():>8.3f} {lead.mean():>+12.3f} {per_seed}")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """benchmarks/reacher_optima.py: the two joint configurations that put Reacher's fingertip on one goal lie on
 opposite elbow sides, and the side is read from the observation alone."""
 
+import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -54,3 +55,17 @@ def test_greedy_rollout_starts_from_the_observed_state(optima):
     end = optima.greedy_from(env, params, still, None, obs, 10)
     angles = jnp.array([0.3, -1.0]) + 10 * params.dt * obs[4:6]
     np.testing.assert_allclose(end[:4], jnp.concatenate([jnp.cos(angles), jnp.sin(angles)]), atol=1e-5)
+
+
+def test_control_cost_pays_the_task_less_the_clipped_action_squared(optima):
+    from evil.envs import make_env
+
+    spec = make_env("reacher")
+    params = spec.train_params
+    key = jax.random.PRNGKey(3)
+    _, state = spec.env.reset(key, params)
+    action = jnp.array([0.5, -2.0])  # the second component lies outside the box: the cost sees it clipped to -1
+    shipped = spec.env.step_env(key, state, action, params)
+    costly = optima.ControlCost(0.1).step_env(key, state, action, params)
+    np.testing.assert_allclose(costly[2], shipped[2] - 0.1 * (0.25 + 1.0), rtol=1e-6)
+    np.testing.assert_array_equal(costly[0], shipped[0])  # same physics, same observation
