@@ -35,6 +35,33 @@ from evil.params import load_config
 from evil.ppo import init_agent, make_policy, make_train
 
 
+def clipped_action_mse(policy, agent, data: dict) -> jax.Array:
+    """Continuous actions: squared distance of the policy mean to the expert's action (both clipped to the action
+    box) over the valid demo steps of `data` (obs, actions, mask). Unlike the CE it does not grow when a policy
+    grows confident, so it tells "learns another way" from "over-commits"."""
+    obs = data["obs"].reshape(-1, data["obs"].shape[-1])
+    actions = data["actions"].reshape(-1, data["actions"].shape[-1])
+    weight = data["mask"].reshape(-1) / data["mask"].sum()
+    mean = jax.vmap(lambda o: policy(agent, o).mean())(obs)
+    return (jnp.sum((jnp.clip(mean, -1, 1) - jnp.clip(actions, -1, 1)) ** 2, -1) * weight).sum()
+
+
+def make_runner(ppo, spec, env, env_params, reward_fn, data: dict, max_k: int):
+    """`run(seeds, k, reward_params) -> (CE on data, action MSE, per-update true return)`, one compiled call: each
+    seed's agent trained k updates by `ppo` on `reward_fn` (None: the env's own reward) from the fresh pi0 of
+    PRNGKey(seed + 100), the same pi0 for every reward."""
+    train = make_train(ppo, env, reward_fn, max_updates=max_k)
+    policy = make_policy(ppo, spec.action_dim, spec.discrete)
+
+    def one(seed, k, reward_params):
+        pi0 = init_agent(ppo, jax.random.PRNGKey(seed + 100), spec.obs_dim, spec.action_dim, spec.discrete)
+        ts, m = train(jax.random.PRNGKey(seed), reward_params, env_params, k, pi0)
+        mse = jnp.nan if spec.discrete else clipped_action_mse(policy, ts.agent, data)
+        return bc_cross_entropy(policy, ts.agent, data, None), mse, m["true_return"]
+
+    return jax.jit(jax.vmap(one, in_axes=(0, None, None)))
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("env", choices=["gridworld", "reacher"])
@@ -51,29 +78,12 @@ def main() -> None:
     ppo = ecfg.ppo
     demos = load_demos(f"data/experts/{args.env}/train_demos", env=args.env)
     data = dict(obs=jnp.asarray(demos.obs), actions=jnp.asarray(demos.actions), mask=jnp.asarray(demos.mask))
-    policy = make_policy(ppo, spec.action_dim, spec.discrete)
     max_k = max(args.k)
     reward = ecfg.reward.build(spec)
-    obs, actions = data["obs"].reshape(-1, spec.obs_dim), data["actions"].reshape(-1, *demos.actions.shape[2:])
-    weight = data["mask"].reshape(-1) / data["mask"].sum()
-
-    def action_mse(agent):
-        """Squared distance of the policy mean to the expert's action (both clipped to the action box): unlike the
-        CE it does not grow when a policy grows confident, so it tells "learns another way" from "over-commits"."""
-        mean = jax.vmap(lambda o: policy(agent, o).mean())(obs)
-        return (jnp.sum((jnp.clip(mean, -1, 1) - jnp.clip(actions, -1, 1)) ** 2, -1) * weight).sum()
 
     def runner(reward_fn):
         """One compiled call: `--seeds` agents trained for k updates on `reward_fn(reward_params, ...)`."""
-        train = make_train(ppo, spec.env, reward_fn, max_updates=max_k)
-
-        def one(seed, k, reward_params):
-            pi0 = init_agent(ppo, jax.random.PRNGKey(seed + 100), spec.obs_dim, spec.action_dim, spec.discrete)
-            ts, m = train(jax.random.PRNGKey(seed), reward_params, spec.train_params, k, pi0)
-            mse = jnp.nan if spec.discrete else action_mse(ts.agent)
-            return bc_cross_entropy(policy, ts.agent, data, None), mse, m["true_return"]
-
-        return jax.jit(jax.vmap(one, in_axes=(0, None, None)))
+        return make_runner(ppo, spec, spec.env, spec.train_params, reward_fn, data, max_k)
 
     # name -> (compiled runner, reward params); None params with the true-reward runner: the env's own reward.
     candidates = {"true": (runner(None), None)}

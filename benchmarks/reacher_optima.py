@@ -39,11 +39,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from gymnax.environments.misc.reacher import Reacher
+from inner_loop_bound import clipped_action_mse, make_runner
 
 from evil.demos import load_demos, policy_act_fn, rollout
 from evil.envs import make_env_from_config
 from evil.envs.reacher import fingertip_xy, goal_xy
-from evil.evaluate import demos_cross_entropy
 from evil.io import load_params
 from evil.params import load_config
 from evil.ppo import init_agent, make_policy, make_train
@@ -122,20 +122,16 @@ def main() -> None:
         template = init_agent(ppo, jax.random.PRNGKey(0), spec.obs_dim, spec.action_dim, spec.discrete)
         expert = load_params("data/experts/reacher/train_agent.msgpack", template)
         demos = load_demos("data/experts/reacher/train_demos", env="reacher")
-    obs = jnp.asarray(demos.obs).reshape(-1, spec.obs_dim)
-    acts = jnp.asarray(demos.actions).reshape(-1, spec.action_dim)
-    weight = jnp.asarray(demos.mask).reshape(-1) / demos.mask.sum()
-    demo_obs, demo_acts = jnp.asarray(demos.obs), jnp.asarray(demos.actions)
-    demo_mask = jnp.asarray(demos.mask, jnp.float32)
+    data = dict(obs=jnp.asarray(demos.obs), actions=jnp.asarray(demos.actions), mask=jnp.asarray(demos.mask))
+    demo_obs, demo_mask = data["obs"], data["mask"].astype(jnp.float32)
     horizon = demos.obs.shape[1]
 
     key = jax.random.PRNGKey(7)
 
     @jax.jit
     def judge(agent):
-        mean = jax.vmap(lambda o: policy(agent, o).mean())(obs)
-        mse = (jnp.sum((jnp.clip(mean, -1, 1) - jnp.clip(acts, -1, 1)) ** 2, -1) * weight).sum()
-        std = jax.vmap(lambda o: policy(agent, o).stddev())(obs[:1])[0]
+        mse = clipped_action_mse(policy, agent, data)
+        std = policy(agent, demo_obs[0, 0]).stddev()  # state-independent in these policies
         sampled = rollout(env, params, policy_act_fn(policy, agent), key, args.episodes)
         greedy = rollout(env, params, policy_act_fn(policy, agent, greedy=True), key, args.episodes)
         last = greedy.next_obs[:, -1]  # same keys: the same initial states and goals for every policy
@@ -143,12 +139,12 @@ def main() -> None:
         ret = (sampled.rewards * sampled.mask).sum(1).mean()
         # Per demo episode: where this policy takes the episode's own start, and its CE on the expert's actions.
         ends = jax.vmap(lambda o: greedy_from(env, params, policy, agent, o, horizon))(demo_obs[:, 0])
-        logp = jax.vmap(jax.vmap(lambda o, a: policy(agent, o).log_prob(a)))(demo_obs, demo_acts)
-        episode_ce = -(logp * demo_mask).sum(1) / demo_mask.sum(1)
+        logp = jax.vmap(jax.vmap(lambda o, a: policy(agent, o).log_prob(a)))(demo_obs, data["actions"]) * demo_mask
+        episode_ce, ce = -logp.sum(1) / demo_mask.sum(1), -logp.sum() / demo_mask.sum()
         same = elbow_side(ends) == elbow_side(demo_obs[:, -1])
         split = jnp.stack([(episode_ce * same).sum() / same.sum(), (episode_ce * ~same).sum() / (~same).sum()])
         extra = split, same.mean()
-        return demos_cross_entropy(policy, agent, demos), mse, std.mean(), ret, elbow_side(last), dist, extra
+        return ce, mse, std.mean(), ret, elbow_side(last), dist, extra
 
     rows = {"expert (the demos')": expert, "untrained": init_agent(ppo, key, spec.obs_dim, spec.action_dim, False)}
     rows |= {f"independent {i}": agent for i, agent in enumerate(agents)}
@@ -167,29 +163,22 @@ def main() -> None:
             f"{float(split[0]):>7.2f} {float(split[1]):>8.2f}"
         )
     if args.k:
-        fitness_lead(cfg, spec, env, params, demos, args.k, args.agents)
+        fitness_lead(cfg, spec, env, params, data, args.k, args.agents)
 
 
-def fitness_lead(cfg, spec, env, params, demos, ks, agents: int) -> None:
-    """CE on `demos` of agents trained k updates by EvIL's inner loop on the true reward and on R = 0 (same pi0s)."""
-    ppo = cfg.evil.reacher.ppo
-    policy = make_policy(ppo, spec.action_dim, spec.discrete)
+def fitness_lead(cfg, spec, env, params, data: dict, ks, agents: int) -> None:
+    """CE on the demos of agents trained k updates by EvIL's inner loop on the true reward and on R = 0 (same pi0s:
+    `inner_loop_bound.make_runner`, whose --rivals prints the same on the shipped task)."""
+    ppo, seeds = cfg.evil.reacher.ppo, jnp.arange(agents)
+    true = make_runner(ppo, spec, env, params, None, data, max(ks))
+    null = make_runner(ppo, spec, env, params, lambda p, o, a, n: jnp.zeros(()), data, max(ks))
     print(f"EvIL's inner loop (evil.reacher.ppo), {agents} agents per k from the same pi0s: CE on the demos")
     print(f"{'k':>5} {'true':>8} {'null':>8} {'null - true':>12} {'per seed':<}")
     for k in ks:
-        out = {}
-        for name, reward_fn in (("true", None), ("null", lambda p, o, a, n: jnp.zeros(()))):
-            train = make_train(ppo, env, reward_fn, max_updates=k)
-
-            def one(seed, train=train, k=k):
-                pi0 = init_agent(ppo, jax.random.PRNGKey(seed + 100), spec.obs_dim, spec.action_dim, False)
-                agent = train(jax.random.PRNGKey(seed), None, params, k, pi0)[0].agent
-                return demos_cross_entropy(policy, agent, demos)
-
-            out[name] = np.asarray(jax.jit(jax.vmap(one))(jnp.arange(agents)))
-        lead = out["null"] - out["true"]
+        ce_true, ce_null = np.asarray(true(seeds, k, None)[0]), np.asarray(null(seeds, k, None)[0])
+        lead = ce_null - ce_true
         per_seed = " ".join(f"{x:+.3f}" for x in lead)
-        print(f"{k:>5} {out['true'].mean():>8.3f} {out['null'].mean():>8.3f} {lead.mean():>+12.3f} {per_seed}")
+        print(f"{k:>5} {ce_true.mean():>8.3f} {ce_null.mean():>8.3f} {lead.mean():>+12.3f} {per_seed}")
 
 
 if __name__ == "__main__":
