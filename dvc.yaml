@@ -227,6 +227,7 @@ stages:
         - pipeline/resumable.py
         - pipeline/judge.py
         - evil/recovery.py
+        - evil/transitions.py
         - evil/es.py
         - evil/strategies.py
         - evil/runner.py
@@ -293,6 +294,7 @@ stages:
         - pipeline/resumable.py
         - evil/recovery_gravity.py
         - evil/recovery.py
+        - evil/transitions.py
         - evil/es.py
         - evil/strategies.py
         - evil/runner.py

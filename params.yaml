@@ -251,6 +251,14 @@ recovery:
     init_obstacle_r: 0.3
     init_obstacle_theta: 0.0
     init_obstacle_radius: 0.15
+    # Fitness = cross-entropy + model_weight x the known simulator's one-step error on the demos' transitions at the
+    # member's obstacle (evil.transitions: squared miss in step lengths; a step onto the goal, re-drawn, is no
+    # prediction). 0: the cross-entropy alone. Measured on the VALIDATION truth (the obstacle mirrored below the
+    # diagonal, theta -0.785) and seeds 100-102 (benchmarks/NOTES.md, "The simulator's one-step error"): 30, 300 and
+    # 3000 each score the truth better than the estimate the search ends at, yet the obstacle shrinks away (radius
+    # 86-92 % off against 64 % at 0, centre 0.49-0.54 off against 0.38), while without an obstacle it gets out of the
+    # way in 1, 2, 2 of 3 seeds (0 at 0). Neither claim passes at any weight, so 0 stays.
+    model_weight: 0.0
     # Leaves are unconstrained genome values mapped into their ranges (evil.recovery.POINTMASS_RANGES), so sigma
     # and lr act on the logit scale (theta: radians). Chosen on the default truth, checked on another by override.
     evil:

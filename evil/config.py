@@ -242,6 +242,9 @@ class PointmassRecoveryConfig:
     init_obstacle_r: float = at_least(0.3, 1e-3)
     init_obstacle_theta: float = 0.0
     init_obstacle_radius: float = at_least(0.15, 1e-3)
+    # Fitness = cross-entropy + model_weight x the known simulator's one-step error on the demos' transitions at the
+    # member's obstacle (evil.transitions.pointmass_step_error: squared miss in step lengths); 0: the cross-entropy.
+    model_weight: float = at_least(0.0, 0.0)
     evil: EvilConfig = field(default_factory=EvilConfig)
 
 

@@ -26,6 +26,7 @@ import jax.numpy as jnp
 import numpy as np
 from gymnax.environments.classic_control.cartpole import EnvState
 
+from evil import transitions
 from evil.envs.cartpole import with_gravity
 from evil.es import Evil
 from evil.fitness import select_fitness
@@ -72,23 +73,15 @@ def transition_scale(demos) -> np.ndarray:
 
 def transition_error(env, hook, scale):
     """`error(genome, data)`: mean over the demos' valid steps of the simulator's one-step squared error (per
-    dimension in units of `scale`) at the genome's env params. CartPole is deterministic: 0 at the demos' gravity."""
+    dimension in units of `scale`) at the genome's env params (`evil.transitions`). CartPole is deterministic: 0
+    at the demos' gravity."""
     scale = jnp.asarray(scale)
 
-    def error(genome, data):
-        params = hook(genome, data["env_params"])
-        flat = lambda x: x.reshape((-1,) + x.shape[2:])
-        obs, act, nxt = flat(data["obs"]), flat(data["actions"]), flat(data["next_obs"])
-        w = flat(data["mask"]).astype(jnp.float32)
+    def step_error(params, o, a, n):
+        state = EnvState(x=o[0], x_dot=o[1], theta=o[2], theta_dot=o[3], time=0)
+        return ((env.step_env(jax.random.PRNGKey(0), state, a, params)[0] - n) ** 2 / scale).mean(-1)
 
-        def predict(o, a):
-            state = EnvState(x=o[0], x_dot=o[1], theta=o[2], theta_dot=o[3], time=0)
-            return env.step_env(jax.random.PRNGKey(0), state, a, params)[0]
-
-        sq = ((jax.vmap(predict)(obs, act) - nxt) ** 2 / scale).mean(-1)
-        return (sq * w).sum() / jnp.maximum(w.sum(), 1.0)
-
-    return error
+    return transitions.transition_error(step_error, hook)
 
 
 def gravity_fitness(cfg, spec, demos, hook, model_weight: float):
@@ -97,11 +90,7 @@ def gravity_fitness(cfg, spec, demos, hook, model_weight: float):
     if model_weight == 0:
         return base
     error = transition_error(spec.env, hook, transition_scale(demos))
-
-    def fitness(policy, agent, data, genome):
-        return base(policy, agent, data, genome) + model_weight * error(genome, data)
-
-    return fitness
+    return transitions.with_transition_error(base, error, model_weight)
 
 
 class KnownRewardEvil(Evil):

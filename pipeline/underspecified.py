@@ -27,7 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from evil import recovery
+from evil import recovery, transitions
 from evil.config import Config
 from evil.demos import load_demos
 from evil.envs import make_env_from_config
@@ -188,12 +188,18 @@ def fitness_check(evil, state, truth_genome, num_inner, keys: int = 4) -> dict:
     }
 
 
-def make_recovery_evil(ecfg, spec, demos, base, init: dict):
+def make_recovery_evil(ecfg, spec, demos, base, init: dict, model_weight: float = 0.0):
     """EvIL whose one genome is the reward (`ecfg.reward`) and the obstacle leaves, started at `init` (env units):
-    `evil.recovery`'s hooks of `evil.es`, members trained in `base` with their own obstacle."""
+    `evil.recovery`'s hooks of `evil.es`, members trained in `base` with their own obstacle. `model_weight` > 0 adds
+    the known simulator's one-step error on the demos' transitions to the fitness (`evil.transitions`)."""
     from evil.es import make_evil
+    from evil.fitness import select_fitness
 
     reward = ecfg.reward.build(spec)
+    options = {}
+    if model_weight > 0:
+        base_fitness = select_fitness(ecfg.fitness, ecfg.l1_lambda, spec.discrete)
+        options["fitness_fn"] = transitions.with_transition_error(base_fitness, transition_error_fn(), model_weight)
     return make_evil(
         ecfg,
         spec,
@@ -201,7 +207,21 @@ def make_recovery_evil(ecfg, spec, demos, base, init: dict):
         base,
         init_genome=recovery.make_pointmass_init_genome(reward, init),
         genome_to_env_params=recovery.pointmass_genome_to_env_params,
+        **options,
     )
+
+
+def transition_errors(genomes: dict, demos, base) -> dict:
+    """`transition_error_<name>` of each genome on the demos (whatever the fitness used): the estimate beside the
+    truth's (0: the truth predicts every demo step) and the search's start."""
+    data = {k: jnp.asarray(getattr(demos, k)) for k in ("obs", "actions", "next_obs", "mask")}
+    error = jax.jit(transition_error_fn())
+    return {f"transition_error_{name}": float(error(g, {**data, "env_params": base})) for name, g in genomes.items()}
+
+
+def transition_error_fn():
+    """error(genome, data): the Pointmass simulator's one-step error on the demos at the genome's obstacle."""
+    return transitions.transition_error(transitions.pointmass_step_error, recovery.pointmass_genome_to_env_params)
 
 
 def run_seed(experiment: str, cfg: Config, root: Path, seed: int) -> dict:
@@ -211,7 +231,7 @@ def run_seed(experiment: str, cfg: Config, root: Path, seed: int) -> dict:
     spec, base = _set_params(cfg, experiment)
     demos = _demos(cfg, experiment, "demos")
     init, truth = inits(cfg), truths(cfg, experiment)
-    evil = make_recovery_evil(ecfg, spec, demos, base, init)
+    evil = make_recovery_evil(ecfg, spec, demos, base, init, rcfg.model_weight)
     observed_goal = jnp.asarray([cfg.envs.pointmass.goal_x, cfg.envs.pointmass.goal_y], jnp.float32)
     estimate_of = jax.jit(lambda g: recovery.pointmass_estimates(evil.reward, g, rcfg.reward, observed_goal, GRID))
     history: list[np.ndarray] = []
@@ -235,13 +255,19 @@ def run_seed(experiment: str, cfg: Config, root: Path, seed: int) -> dict:
         params[name] = dict(truth=truth[name], estimate=float(estimate[i]), init=float(init[name]))
         params[name].update(abs_error=abs_err, rel_error=rel_err, low=low, high=high)
     truth_leaves = {k: (init[k] if v is None else v) for k, v in truth.items()}  # no centre truth: keep the init's
+    truth_g = recovery.truth_genome(genome, rcfg.reward, truth_leaves)
     metrics = {
         "wall_s": wall,
         "env_steps": int(hist["env_steps"][-1]),
         "final_mean_fitness": float(hist["mean_fitness"][-1]),
         "final_true_reward_fitness": float(hist["true_fitness"][-1]),
         "final_null_fitness": float(hist["null_fitness"][-1]),
-        **fitness_check(evil, state, recovery.truth_genome(genome, rcfg.reward, truth_leaves), hist["k"][-1]),
+        **fitness_check(evil, state, truth_g, hist["k"][-1]),
+        **transition_errors(
+            {"estimate": genome, "truth": truth_g, "init": recovery.truth_genome(genome, rcfg.reward, init)},
+            demos,
+            base,
+        ),
     }
     if experiment == "obstacle":
         centre = lambda r, t: r * np.array([np.cos(t), np.sin(t)])
