@@ -86,3 +86,20 @@ def test_the_error_is_the_mean_over_unmasked_steps_and_the_fitness_adds_weight_t
     assert float(error(wrong, scrambled)) == pytest.approx(per_step[keep].mean(), rel=1e-5)  # masked steps unread
     fitness = transitions.with_transition_error(lambda policy, agent, d, g: 2.0, error, 10.0)
     assert float(fitness(None, None, masked, wrong)) == pytest.approx(2.0 + 10.0 * per_step[keep].mean(), rel=1e-5)
+
+
+def test_the_landscape_script_counts_re_draws_and_contacts_as_the_env_does():
+    """benchmarks/transition_landscape.py: its re-draw count is the env's own reward count (1 per step onto the
+    goal), and an open arena mispredicts some steps of demos that slide along the obstacle, the truth none."""
+    from benchmark_script import load_benchmark
+
+    landscape = load_benchmark("transition_landscape")
+    spec = make_env("pointmass", obstacle=True, fixed_goal=True, goal=(0.75, 0.75), **TRUTH)
+    for kind in ("oracle", "random"):
+        demos = _demos(spec, kind)
+        data = _data(spec, demos)
+        mask = np.asarray(demos.mask, bool)
+        assert landscape.reached(spec.train_params, data) == int(np.asarray(demos.rewards)[mask].sum())
+        assert np.all(landscape.per_step(landscape.genome(*TRUTH.values()), data) == 0.0)
+    open_arena = landscape.per_step(landscape.genome(0.5, 0.785398, 1e-4), data)  # the random demos
+    assert open_arena.shape == (mask.sum(),) and (open_arena > 0).sum() >= 1
