@@ -11,20 +11,21 @@ and on a 19 x 19 grid of centres at the truth's radius (the grid printed every o
 
 from __future__ import annotations
 
+# isort: off
+import evil  # noqa: F401  (sets the safe XLA flags before jax is imported)
+import pipeline  # noqa: F401  (the stages' shared compilation cache, also before jax)
+# isort: on
+
 import argparse
-import sys
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import pipeline.underspecified as us  # noqa: E402
-from evil import recovery, transitions  # noqa: E402
-from evil.envs.pointmass import apply_action  # noqa: E402
-from evil.params import load_config  # noqa: E402
+import pipeline.underspecified as us
+from evil import recovery, transitions
+from evil.envs.pointmass import apply_action
+from evil.params import load_config
 
 
 def genome(r: float, theta: float, radius: float) -> dict:
