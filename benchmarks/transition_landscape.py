@@ -24,7 +24,6 @@ import numpy as np
 
 import pipeline.underspecified as us
 from evil import recovery, transitions
-from evil.envs.pointmass import apply_action
 from evil.params import load_config
 
 
@@ -39,18 +38,17 @@ def stack(genomes: list[dict]) -> dict:
 
 def per_step(g: dict, data: dict) -> np.ndarray:
     """Each valid demo step's error at genome `g` (float[valid steps])."""
-    params = recovery.pointmass_genome_to_env_params(g, data["env_params"])
-    mask = np.asarray(data["mask"], bool)
-    obs, act, nxt = (np.asarray(data[k])[mask] for k in ("obs", "actions", "next_obs"))
-    return np.asarray(jax.vmap(lambda o, a, n: transitions.pointmass_step_error(params, o, a, n))(obs, act, nxt))
+    sq, valid = transitions.step_errors(transitions.pointmass_step_error, recovery.pointmass_genome_to_env_params)(
+        g, data
+    )
+    return np.asarray(sq)[np.asarray(valid) > 0]
 
 
 def reached(params, data: dict) -> int:
-    """Valid demo steps whose move, in the demos' own arena, lands on the goal."""
+    """Valid demo steps whose move, in the demos' own arena, lands on the goal (the simulator's re-draws)."""
     mask = np.asarray(data["mask"], bool)
     obs, act = (np.asarray(data[k])[mask] for k in ("obs", "actions"))
-    pos = jax.vmap(lambda o, a: apply_action(params, o[:2], a))(obs, act)
-    return int((np.linalg.norm(np.asarray(pos) - obs[:, 2:4], axis=-1) < float(params.goal_radius)).sum())
+    return int(np.asarray(jax.vmap(lambda o, a: transitions.pointmass_predict(params, o, a)[1])(obs, act)).sum())
 
 
 def main(argv=None) -> None:
@@ -75,8 +73,7 @@ def main(argv=None) -> None:
     for name in ("obstacle", "no-obstacle"):
         _, base = us._set_params(cfg, name)
         demos = us._demos(cfg, name, "demos")
-        data = {k: jnp.asarray(getattr(demos, k)) for k in ("obs", "actions", "next_obs", "mask")}
-        data["env_params"] = base
+        data = us.demo_data(demos, base)
         print(f"\n{name} demos ({int(np.asarray(demos.mask).sum())} steps); truth obstacle r, theta, radius = {truth}")
         print(f"  steps onto the goal (re-drawn): {reached(base, data)}; steps an open arena mispredicts: "
               f"{int((per_step(genome(truth[0], truth[1], 1e-4), data) > 1e-9).sum())}")  # fmt: skip

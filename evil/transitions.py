@@ -22,16 +22,27 @@ from evil.envs.pointmass import apply_action
 StepError = Callable[..., jax.Array]
 
 
-def transition_error(step_error: StepError, hook):
-    """`error(genome, data)`: `step_error` at the genome's env params (`hook(genome, data["env_params"])`),
-    averaged over the demos' valid steps (`data["mask"]`)."""
+def step_errors(step_error: StepError, hook):
+    """`errors(genome, data) -> (float[steps], float[steps])`: `step_error` of every demo step (episodes
+    flattened) at the genome's env params (`hook(genome, data["env_params"])`), and the steps' validity
+    (`data["mask"]`, 1 or 0)."""
 
-    def error(genome, data):
+    def errors(genome, data):
         params = hook(genome, data["env_params"])
         flat = lambda x: x.reshape((-1,) + x.shape[2:])
         obs, act, nxt = flat(data["obs"]), flat(data["actions"]), flat(data["next_obs"])
-        w = flat(data["mask"]).astype(jnp.float32)
         sq = jax.vmap(lambda o, a, n: step_error(params, o, a, n))(obs, act, nxt)
+        return sq, flat(data["mask"]).astype(jnp.float32)
+
+    return errors
+
+
+def transition_error(step_error: StepError, hook):
+    """`error(genome, data)`: `step_errors` averaged over the demos' valid steps."""
+    errors = step_errors(step_error, hook)
+
+    def error(genome, data):
+        sq, w = errors(genome, data)
         return (sq * w).sum() / jnp.maximum(w.sum(), 1.0)
 
     return error
@@ -46,12 +57,19 @@ def with_transition_error(base, error, model_weight: float):
     return fitness
 
 
-def pointmass_step_error(params, obs, action, next_obs) -> jax.Array:
-    """Squared distance between the simulator's next position and the observed one, in units of one step length
-    (1: missed by `step_size`). 0 where the simulator itself predicts no position: a step that lands on the goal
-    re-draws the agent at random (unless `terminate_on_goal`), so any observed next position is consistent with
-    it. A member whose obstacle blocks a reach that the expert made is charged the whole miss."""
+def pointmass_predict(params, obs, action) -> tuple[jax.Array, jax.Array]:
+    """The simulator's next position from observation `obs` and `action`, and whether that step lands on the goal
+    and so re-draws the agent at random (never with `terminate_on_goal`), i.e. predicts no position at all."""
     pos = apply_action(params, obs[:2], action)
     redrawn = (jnp.linalg.norm(pos - obs[2:4]) < params.goal_radius) & ~params.terminate_on_goal
+    return pos, redrawn
+
+
+def pointmass_step_error(params, obs, action, next_obs) -> jax.Array:
+    """Squared distance between the simulator's next position and the observed one, in units of one step length
+    (1: missed by `step_size`). 0 where the simulator predicts a re-draw (`pointmass_predict`): any observed next
+    position is consistent with it. A member whose obstacle blocks a reach that the expert made is charged the
+    whole miss."""
+    pos, redrawn = pointmass_predict(params, obs, action)
     miss = jnp.sum((pos - next_obs[:2]) ** 2) / params.step_size**2
     return jnp.where(redrawn, 0.0, miss)

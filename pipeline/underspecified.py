@@ -211,12 +211,16 @@ def make_recovery_evil(ecfg, spec, demos, base, init: dict, model_weight: float 
     )
 
 
+def demo_data(demos, base) -> dict:
+    """The demos as `evil.transitions`' `data` (the arrays `evil.es` hands its fitness), in the set's env params."""
+    return {**{k: jnp.asarray(getattr(demos, k)) for k in ("obs", "actions", "next_obs", "mask")}, "env_params": base}
+
+
 def transition_errors(genomes: dict, demos, base) -> dict:
     """`transition_error_<name>` of each genome on the demos (whatever the fitness used): the estimate beside the
     truth's (0: the truth predicts every demo step) and the search's start."""
-    data = {k: jnp.asarray(getattr(demos, k)) for k in ("obs", "actions", "next_obs", "mask")}
-    error = jax.jit(transition_error_fn())
-    return {f"transition_error_{name}": float(error(g, {**data, "env_params": base})) for name, g in genomes.items()}
+    data, error = demo_data(demos, base), jax.jit(transition_error_fn())
+    return {f"transition_error_{name}": float(error(g, data)) for name, g in genomes.items()}
 
 
 def transition_error_fn():
